@@ -149,6 +149,8 @@ def test_train_refuses_bad_arguments_and_bad_checkpoints(tmp_path, capsys):
     assert train("--algo", "her", "--out", tmp_path / "c", "--steps", 10,
                  "--gamma", 1.5) == 2
     assert "gamma" in capsys.readouterr().err
+    assert train("--algo", "her", "--out", tmp_path / "d", "--steps", 10, "--threads", 0) == 2
+    assert "--threads must be positive" in capsys.readouterr().err
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "checkpoint.pt").write_bytes(b"\x80\x04truncated")

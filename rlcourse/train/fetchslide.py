@@ -62,6 +62,9 @@ def add_arguments(parser):
     parser.add_argument("--workers", type=int, default=None, choices=[0, 1],
                         help="1 (default for her): collect episodes in a second process "
                         "while this one trains; 0: everything in one process")
+    parser.add_argument("--threads", type=int, default=1, metavar="T",
+                        help="torch threads of the training process (default 1; with "
+                        "--workers 1 the collector runs beside it)")
     parser.add_argument("--eval-every", type=int, default=None, metavar="STEPS",
                         help="evaluate every STEPS environment steps (default 10000)")
     parser.add_argument("--eval-episodes", type=int, default=None, metavar="E",
@@ -195,6 +198,8 @@ def command_line(args):
             words += ["--" + name.replace("_", "-"), str(value)]
     if args.forget_on_resume:
         words.append("--forget-on-resume")
+    if args.threads != 1:
+        words += ["--threads", str(args.threads)]
     if args.checkpoint_minutes != 5.0:
         words += ["--checkpoint-minutes", str(args.checkpoint_minutes)]
     return words
@@ -264,6 +269,8 @@ def _validate(args):
         value = getattr(args, name, None)
         if value is not None and value <= 0:
             raise UsageError(f"--{name.replace('_', '-')} must be positive, got {value}")
+    if args.threads <= 0:
+        raise UsageError(f"--threads must be positive, got {args.threads}")
     if args.max_minutes is not None and args.max_minutes <= 0:
         raise UsageError(f"--max-minutes must be positive, got {args.max_minutes}")
     if args.checkpoint_minutes <= 0:
@@ -317,7 +324,7 @@ def _her(args, out, stop):
     from rlcourse.progress import progress
     from rlcourse.deep.her import make_collector
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     if args.resume:
         state, config, agent, rng = _restore(args, out, "her", HER_OPTIONS, HERConfig, HERAgent,
                                              "the HER networks")
