@@ -1,7 +1,7 @@
 """``rlcourse train dqn-grids``: DQN against tabular Q-learning on the robot world and Taxi.
 
-    rlcourse train dqn-grids --env robot --seeds 0 1 2 --out rlcourse/data/unit09
-    rlcourse train dqn-grids --env taxi --seeds 0 1 2 --out rlcourse/data/unit09
+    rlcourse train dqn-grids --env robot --seeds 0 1 2 --out rlcourse/data/dqn_grids
+    rlcourse train dqn-grids --env taxi --seeds 0 1 2 --out rlcourse/data/dqn_grids
 
 Both learners see the same problem: question 11's `rlcourse/RobotCollect-v0` or
 Gymnasium's `Taxi-v4` (question 12), the same discount, the same number of environment
@@ -29,7 +29,7 @@ from rlcourse.train._results import merge_csv_rows
 NAME = "dqn-grids"
 HELP = "DQN vs tabular Q-learning on the 5x5 robot world and Taxi-v4; log learning curves"
 
-DATA = Path(__file__).resolve().parent.parent / "data" / "unit09"
+DATA = Path(__file__).resolve().parent.parent / "data" / "dqn_grids"
 COLUMNS = ["env", "method", "seed", "step", "mean_return"]
 
 SETTINGS = {

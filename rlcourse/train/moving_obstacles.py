@@ -1,6 +1,6 @@
 """``rlcourse train moving-obstacles``: A2C on question 14's world of moving obstacles.
 
-    rlcourse train moving-obstacles --seeds 0 1 2 --save-policy --out rlcourse/data/unit10
+    rlcourse train moving-obstacles --seeds 0 1 2 --save-policy --out rlcourse/data/moving_obstacles
 
 `rlcourse.deep.actor_critic.A2C` (8 environments x 5 steps per update) learns
 `rlcourse/MovingObstacles-v0` with its default settings (5 x 5, three obstacles that move
@@ -27,7 +27,7 @@ NAME = "moving-obstacles"
 HELP = "train A2C on the moving-obstacles robot world (question 14); log curves"
 
 ENV_ID = "rlcourse/MovingObstacles-v0"
-DATA = Path(__file__).resolve().parent.parent / "data" / "unit10"
+DATA = Path(__file__).resolve().parent.parent / "data" / "moving_obstacles"
 COLUMNS = ["seed", "step", "mean_return", "success", "collision"]
 
 
