@@ -14,6 +14,7 @@ from rlcourse.deep.nets import load_checkpoint
 from rlcourse.fetchslide import (ENV_ID, SHIPPED, Normalizer, evaluate_policy, flatten_obs,
                                  load_policy, make_env, rendering_backend, sparse_reward,
                                  success)
+from rlcourse.train.fetchslide import export
 
 
 def test_env_matches_the_course_facts():
@@ -139,6 +140,17 @@ def test_train_her_resumes_accumulating_steps_and_time(tmp_path, capsys):
     policy = load_policy(out)
     assert policy.info["steps"] == 300
     assert load_policy(out / "checkpoint.pt").info["steps"] == 300
+    # one snapshot per periodic evaluation, which export chooses from on other seeds
+    snapshots = sorted(p.name for p in (out / "snapshots").iterdir())
+    assert snapshots == ["policy_000000100.pt", "policy_000000200.pt", "policy_000000300.pt"]
+    record = export(out, tmp_path / "shipped", episodes=2, select_seed_start=50)
+    assert set(record["selection"]) == {"policy.pt", "best_policy.pt",
+                                        *("snapshots/" + n for n in snapshots)}
+    assert record["exported_from"] in record["selection"]
+    assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
+    assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
+    record = export(out, tmp_path / "top", episodes=2, select_seed_start=50, max_snapshots=1)
+    assert len([n for n in record["selection"] if n.startswith("snapshots/")]) == 1
 
 
 def test_train_refuses_bad_arguments_and_bad_checkpoints(tmp_path, capsys):

@@ -7,7 +7,8 @@ observation normaliser, replay or elite buffer, random-number states, counters a
 evaluation history), written atomically every few minutes, so a kill at any moment leaves
 the last one intact; ``eval.csv`` (one row per periodic evaluation); ``policy.pt`` (the
 latest actor and normaliser, what `rlcourse.load_policy` reads) and ``best_policy.pt`` (the
-one with the best periodic evaluation). ``--resume`` continues the run in DIR: the total
+one with the best periodic evaluation); ``snapshots/policy_<steps>.pt`` (the HER actor at
+every periodic evaluation, 0.6 MB each, from which `export` chooses). ``--resume`` continues the run in DIR: the total
 steps and training time accumulate across sessions (the seed report's "training resets",
 solved).
 """
@@ -28,6 +29,7 @@ from rlcourse.errors import UsageError
 NAME = "fetchslide"
 HELP = "train a FetchSlide policy (HER or the seed report's elite-batch method)"
 CHECKPOINT = "checkpoint.pt"
+SNAPSHOTS = "snapshots"
 EVAL_CSV = "eval.csv"
 EVAL_SEED_START = 1_000_000     # evaluation seeds, far from the benchmark's usual 0 .. 99
 KIND = "rlcourse-fetchslide-checkpoint"
@@ -52,7 +54,8 @@ def add_arguments(parser):
     parser.add_argument("--steps", type=int, required=True, metavar="N",
                         help="total environment steps of the run (resumed runs included)")
     parser.add_argument("--out", required=True, metavar="DIR",
-                        help="run folder: checkpoint.pt, eval.csv, policy.pt, best_policy.pt")
+                        help="run folder: checkpoint.pt, eval.csv, policy.pt, best_policy.pt, "
+                        "snapshots/")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run whose checkpoint is in DIR")
     parser.add_argument("--seed", type=int, default=None, metavar="S",
@@ -423,12 +426,14 @@ def _her(args, out, stop):
                 run["history"].append(row)
                 write_csv(out / EVAL_CSV, run["history"])
                 bar.write(json.dumps(row), file=sys.stderr)
+                snapshot = {"steps": run["steps"], "train_seconds": row["train_seconds"],
+                            "eval_success": row["success_rate"]}
+                save_policy(out / SNAPSHOTS / f"policy_{run['steps']:09d}.pt", agent.actor,
+                            agent.normalizer, "her", config.to_dict(), snapshot)
                 if row["success_rate"] >= run["best_success"]:
                     run["best_success"] = row["success_rate"]
                     save_policy(out / "best_policy.pt", agent.actor, agent.normalizer, "her",
-                                config.to_dict(), {"steps": run["steps"],
-                                                   "train_seconds": row["train_seconds"],
-                                                   "eval_success": row["success_rate"]})
+                                config.to_dict(), snapshot)
             if time.monotonic() - last_checkpoint >= args.checkpoint_minutes * 60:
                 checkpoint()
                 last_checkpoint = time.monotonic()
@@ -584,13 +589,15 @@ def run(args):
 # --- shipping a result ------------------------------------------------------------------------
 
 def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_000,
-           elite_run=None):
+           elite_run=None, max_snapshots=None):
     """Ship the best policy of the HER run in `run_dir` into `dest` (rlcourse/data/fetchslide).
 
-    The candidates are the run's latest ``policy.pt`` and its ``best_policy.pt`` (best on the
-    periodic evaluation); the one with the higher success on `episodes` episodes seeded from
-    `select_seed_start` is shipped, and then evaluated on the reported seeds ``seed_start ..
-    seed_start + episodes - 1`` (seeds not used to choose it). Writes ``policy.pt`` (actor
+    The candidates are the run's latest ``policy.pt``, its ``best_policy.pt`` (best on the
+    periodic evaluation) and the policies in ``snapshots/`` (the `max_snapshots` best by
+    their periodic evaluation, when given); the one with the highest success on `episodes`
+    episodes seeded from `select_seed_start` is shipped, and then evaluated on the reported
+    seeds ``seed_start .. seed_start + episodes - 1`` (seeds not used to choose it, so the
+    reported number carries no selection bias). Writes ``policy.pt`` (actor
     and normaliser only), ``policy.json`` (command lines, steps, time, versions, the
     evaluation and its seeds), ``her_eval.csv`` and, when `elite_run` is given,
     ``elite_eval.csv`` and the elite run's record in ``elite.json``.
@@ -604,15 +611,21 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
 
     run_dir, dest = Path(run_dir), Path(dest)
     state = load_checkpoint(run_dir / CHECKPOINT, required=("kind", "steps", "history"))
+    names = [n for n in ("policy.pt", "best_policy.pt") if (run_dir / n).is_file()]
+    snapshots = sorted((run_dir / SNAPSHOTS).glob("*.pt"))
+    if max_snapshots is not None:
+        def periodic(path):
+            return float(load_policy(path).info.get("eval_success", -1.0))
+        snapshots = sorted(snapshots, key=periodic, reverse=True)[:max_snapshots]
+    names += [f"{SNAPSHOTS}/{path.name}" for path in snapshots]
     candidates = {}
-    for name in ("policy.pt", "best_policy.pt"):
-        if (run_dir / name).is_file():
-            policy = load_policy(run_dir / name)
-            chosen = evaluate_policy(policy, episodes, select_seed_start)
-            candidates[name] = (float(chosen["success"].mean()), policy)
-            print(f"{name}: steps {policy.info.get('steps')}, success "
-                  f"{candidates[name][0]:.2f} on seeds {select_seed_start}..", file=sys.stderr)
-    name = max(candidates, key=lambda n: candidates[n][0])
+    for name in names:
+        policy = load_policy(run_dir / name)
+        chosen = evaluate_policy(policy, episodes, select_seed_start)
+        candidates[name] = (float(chosen["success"].mean()), policy)
+        print(f"{name}: steps {policy.info.get('steps')}, success "
+              f"{candidates[name][0]:.2f} on seeds {select_seed_start}..", file=sys.stderr)
+    name = max(candidates, key=lambda n: (candidates[n][0], n == "policy.pt"))
     selection_success, policy = candidates[name]
     result = evaluate_policy(policy, episodes, seed_start)
     dest.mkdir(parents=True, exist_ok=True)
@@ -629,6 +642,7 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
         "run_train_seconds_at_export": round(float(state["train_seconds"]), 1),
         "run_cpu_seconds_at_export": round(float(state.get("cpu_seconds", 0.0)), 1),
         "selection": {name: round(candidates[name][0], 4) for name in candidates},
+        "selection_steps": {name: candidates[name][1].info.get("steps") for name in candidates},
         "selection_seeds": [select_seed_start, select_seed_start + episodes - 1],
         "evaluation": {"episodes": episodes, "seeds": result["seeds"].tolist(),
                        "success_rate": float(result["success"].mean()),
