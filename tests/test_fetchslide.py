@@ -196,6 +196,22 @@ def test_bench_prints_one_json_line(tmp_path, capsys):
     assert main(["bench", "fetchslide", "--episodes", "0", "--json"]) == 2
 
 
+def test_speed_bench_times_the_parts_and_a_layout(tmp_path, capsys):
+    from rlcourse.bench import fetchslide_speed
+
+    parts = fetchslide_speed.time_parts(repeats=2)
+    assert set(parts) == {"ddpg_update_ms_1_threads", "ddpg_update_ms_2_threads",
+                          "td3_update_ms_1_threads", "td3_update_ms_2_threads",
+                          "collect_ms_per_episode"}
+    assert all(value > 0 for value in parts.values())
+    row = fetchslide_speed.time_layout(400, 1, 1, 4, tmp_path)
+    assert row["steps"] == 400 and row["updates"] == 2 * 40 and row["steps_per_second"] > 0
+    assert main(["bench", "fetchslide-speed", "--steps", "10", "--json"]) == 2
+    assert "at least 1000" in capsys.readouterr().err
+    assert main(["bench", "fetchslide-speed", "--save", "x.csv", "--json"]) == 2
+    assert "must end in .json" in capsys.readouterr().err
+
+
 def test_evaluate_policy_is_seeded_and_accepts_plain_callables():
     def still(obs):
         return np.zeros(4, np.float32)
