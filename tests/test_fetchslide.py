@@ -143,13 +143,16 @@ def test_train_her_resumes_accumulating_steps_and_time(tmp_path, capsys):
     # one snapshot per periodic evaluation, which export chooses from on other seeds
     snapshots = sorted(p.name for p in (out / "snapshots").iterdir())
     assert snapshots == ["policy_000000100.pt", "policy_000000200.pt", "policy_000000300.pt"]
-    record = export(out, tmp_path / "shipped", episodes=2, select_seed_start=50)
+    record = export(out, tmp_path / "shipped", episodes=2, select_seed_start=50, refine=2,
+                    refine_episodes=2)
     assert set(record["selection"]) == {"policy.pt", "best_policy.pt",
                                         *("snapshots/" + n for n in snapshots)}
-    assert record["exported_from"] in record["selection"]
+    assert record["exported_from"] in record["refined"] and len(record["refined"]) == 2
+    assert record["refined_seeds"] == [50, 53]
     assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
     assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
-    record = export(out, tmp_path / "top", episodes=2, select_seed_start=50, max_snapshots=1)
+    record = export(out, tmp_path / "top", episodes=2, select_seed_start=50, max_snapshots=1,
+                    refine_episodes=2)
     assert len([n for n in record["selection"] if n.startswith("snapshots/")]) == 1
 
 

@@ -589,13 +589,15 @@ def run(args):
 # --- shipping a result ------------------------------------------------------------------------
 
 def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_000,
-           elite_run=None, max_snapshots=None):
+           elite_run=None, max_snapshots=None, refine=5, refine_episodes=400):
     """Ship the best policy of the HER run in `run_dir` into `dest` (rlcourse/data/fetchslide).
 
     The candidates are the run's latest ``policy.pt``, its ``best_policy.pt`` (best on the
     periodic evaluation) and the policies in ``snapshots/`` (the `max_snapshots` best by
-    their periodic evaluation, when given); the one with the highest success on `episodes`
-    episodes seeded from `select_seed_start` is shipped, and then evaluated on the reported
+    their periodic evaluation, when given). Each is scored on `episodes` episodes seeded from
+    `select_seed_start`; the `refine` best are scored again on `refine_episodes` further
+    seeds (one 100-episode score is uncertain by about +-0.05, too much to rank 40 policies
+    by), and the one with the most successes in all its episodes is shipped, and then evaluated on the reported
     seeds ``seed_start .. seed_start + episodes - 1`` (seeds not used to choose it, so the
     reported number carries no selection bias). Writes ``policy.pt`` (actor
     and normaliser only), ``policy.json`` (command lines, steps, time, versions, the
@@ -625,8 +627,16 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
         candidates[name] = (float(chosen["success"].mean()), policy)
         print(f"{name}: steps {policy.info.get('steps')}, success "
               f"{candidates[name][0]:.2f} on seeds {select_seed_start}..", file=sys.stderr)
-    name = max(candidates, key=lambda n: (candidates[n][0], n == "policy.pt"))
-    selection_success, policy = candidates[name]
+    ranked = sorted(candidates, key=lambda n: candidates[n][0], reverse=True)[:refine]
+    refined = {}
+    for n in ranked:
+        more = evaluate_policy(candidates[n][1], refine_episodes, select_seed_start + episodes)
+        refined[n] = (candidates[n][0] * episodes + float(more["success"].sum())) / (
+            episodes + refine_episodes)
+        print(f"{n}: success {refined[n]:.3f} on {episodes + refine_episodes} episodes",
+              file=sys.stderr)
+    name = max(refined, key=refined.get)
+    policy = candidates[name][1]
     result = evaluate_policy(policy, episodes, seed_start)
     dest.mkdir(parents=True, exist_ok=True)
     shipped = torch.load(run_dir / name, map_location="cpu", weights_only=False)
@@ -644,6 +654,8 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
         "selection": {name: round(candidates[name][0], 4) for name in candidates},
         "selection_steps": {name: candidates[name][1].info.get("steps") for name in candidates},
         "selection_seeds": [select_seed_start, select_seed_start + episodes - 1],
+        "refined": {n: round(refined[n], 4) for n in refined},
+        "refined_seeds": [select_seed_start, select_seed_start + episodes + refine_episodes - 1],
         "evaluation": {"episodes": episodes, "seeds": result["seeds"].tolist(),
                        "success_rate": float(result["success"].mean()),
                        "mean_final_distance": round(float(result["final_distance"].mean()), 4),
