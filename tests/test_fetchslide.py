@@ -156,6 +156,28 @@ def test_train_her_resumes_accumulating_steps_and_time(tmp_path, capsys):
     assert len([n for n in record["selection"] if n.startswith("snapshots/")]) == 1
 
 
+def test_train_saves_and_explains_when_the_collector_dies(tmp_path, capsys, monkeypatch):
+    from rlcourse.deep import her
+
+    class Dies(her.InlineCollector):
+        calls = 0
+
+        def result(self):
+            Dies.calls += 1
+            if Dies.calls > 1:
+                raise EOFError
+            return super().result()
+
+    monkeypatch.setattr(her, "make_collector", lambda workers, n: Dies(n))
+    out = tmp_path / "run"
+    assert train("--algo", "her", "--out", out, *TINY) == 2
+    assert "collecting process died at 100 steps" in capsys.readouterr().err
+    assert load_checkpoint(out / "checkpoint.pt")["steps"] == 100
+    monkeypatch.undo()
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    assert load_checkpoint(out / "checkpoint.pt")["steps"] == 200
+
+
 def test_train_refuses_bad_arguments_and_bad_checkpoints(tmp_path, capsys):
     assert train("--algo", "her", "--out", tmp_path / "a", "--steps", 0) == 2
     assert "--steps must be positive" in capsys.readouterr().err

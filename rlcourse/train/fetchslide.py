@@ -392,8 +392,12 @@ def _her(args, out, stop):
             if limit is not None and run["train_seconds"] >= limit:
                 reason = f"--max-minutes {args.max_minutes} reached"
                 break
-            episodes = collector.result()
-            request()                     # the collector works while this process trains
+            try:
+                episodes = collector.result()
+                request()                 # the collector works while this process trains
+            except (EOFError, OSError):   # the collecting process died (killed, out of memory)
+                reason = "the collecting process died"
+                break
             for episode in episodes:
                 agent.buffer.store(episode)
                 recent.append(episode["success"])
@@ -446,6 +450,10 @@ def _her(args, out, stop):
     run["cpu_seconds"] = base_cpu + time.process_time() - cpu_started
     checkpoint()
     write_csv(out / EVAL_CSV, run["history"])
+    if reason == "the collecting process died":
+        raise UsageError(f"the episode-collecting process died at {run['steps']} steps; "
+                         f"everything up to then is saved in {out / CHECKPOINT}: continue "
+                         "with --resume (add --workers 0 to collect in this process)")
     return {"algo": "her", "out": str(out), "steps": run["steps"],
             "episodes": run["episodes"], "train_seconds": round(run["train_seconds"], 1),
             "cpu_seconds": round(run["cpu_seconds"], 1),
