@@ -30,6 +30,7 @@ NAME = "fetchslide"
 HELP = "train a FetchSlide policy (HER or the seed report's elite-batch method)"
 CHECKPOINT = "checkpoint.pt"
 SNAPSHOTS = "snapshots"
+COLLECTOR_DIED = "the collecting process died"
 EVAL_CSV = "eval.csv"
 EVAL_SEED_START = 1_000_000     # evaluation seeds, far from the benchmark's usual 0 .. 99
 KIND = "rlcourse-fetchslide-checkpoint"
@@ -396,7 +397,7 @@ def _her(args, out, stop):
                 episodes = collector.result()
                 request()                 # the collector works while this process trains
             except (EOFError, OSError):   # the collecting process died (killed, out of memory)
-                reason = "the collecting process died"
+                reason = COLLECTOR_DIED
                 break
             for episode in episodes:
                 agent.buffer.store(episode)
@@ -450,7 +451,7 @@ def _her(args, out, stop):
     run["cpu_seconds"] = base_cpu + time.process_time() - cpu_started
     checkpoint()
     write_csv(out / EVAL_CSV, run["history"])
-    if reason == "the collecting process died":
+    if reason == COLLECTOR_DIED:
         raise UsageError(f"the episode-collecting process died at {run['steps']} steps; "
                          f"everything up to then is saved in {out / CHECKPOINT}: continue "
                          "with --resume (add --workers 0 to collect in this process)")
