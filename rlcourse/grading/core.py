@@ -97,6 +97,7 @@ class Exercise:
     id: str
     title: str
     checks: list = field(default_factory=list)
+    library: dict = field(default_factory=dict)
 
     @property
     def number(self):
@@ -115,6 +116,18 @@ class Exercise:
             return function
 
         return register
+
+    def library_equivalents(self, problem, *qualified_names):
+        """Declare the course library's implementations of `problem`.
+
+        ``EXERCISE.library_equivalents("05.q_learning_update",
+        "rlcourse.tabular.q_learning_update")``: a submission whose function is one of these,
+        or calls one, earns no points for the problem, and the message says why.
+        """
+        if not problem.startswith(self.number + "."):
+            raise ValueError(f"problem {problem!r} of exercise {self.id} must start with "
+                             f"{self.number}.")
+        self.library.setdefault(problem, []).extend(qualified_names)
 
     @property
     def problems(self):
