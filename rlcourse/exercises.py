@@ -13,6 +13,7 @@ Building is deterministic, so ``check`` can compare what is on disk with what bu
 """
 
 import re
+import sys
 from pathlib import Path
 
 import nbformat
@@ -20,6 +21,26 @@ import nbformat
 BEGIN = "### BEGIN SOLUTION"
 END = "### END SOLUTION"
 EXERCISE_NAME = re.compile(r"^\d\d_[a-z0-9_]+$")
+
+
+# The notebook metadata JupyterLab writes when it opens a notebook with the course's kernel.
+# Every notebook in notebooks/, solutions/ and exercises/ carries it (tools/execute_notebooks.py
+# writes it, `build` copies it), so opening a notebook does not mark it modified.
+KERNELSPEC = {"display_name": "Python 3 (ipykernel)", "language": "python", "name": "python3"}
+
+
+def language_info() -> dict:
+    """ipykernel's ``language_info`` for this Python (what its kernel_info reply says)."""
+    return {"codemirror_mode": {"name": "ipython", "version": sys.version_info[0]},
+            "file_extension": ".py", "mimetype": "text/x-python", "name": "python",
+            "nbconvert_exporter": "python", "pygments_lexer": f"ipython{sys.version_info[0]}",
+            "version": sys.version.split()[0]}
+
+
+def set_kernel_metadata(notebook) -> None:
+    """Give `notebook` (an nbformat node) the course's kernelspec and language_info."""
+    notebook.metadata["kernelspec"] = dict(KERNELSPEC)
+    notebook.metadata["language_info"] = language_info()
 
 
 class MarkerError(ValueError):

@@ -1,13 +1,21 @@
 """pyproject.toml and environment.yml install the same things; the README's commands hold."""
 
+import json
 import re
 from pathlib import Path
 
 import pytest
 
-tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+try:
+    import tomllib  # Python 3.11+
+except ModuleNotFoundError:  # Python 3.10: pytest itself depends on tomli there
+    import tomli as tomllib
+
+from rlcourse.exercises import KERNELSPEC
 
 ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = sorted(path for folder in ("notebooks", "solutions", "exercises")
+                   for path in (ROOT / folder).glob("[0-9][0-9]_*.ipynb"))
 
 
 def pip_section(text):
@@ -49,3 +57,18 @@ def test_readme_quick_start_is_two_commands_and_ci_runs_them():
 def test_notebooks_are_small():
     for path in sorted(ROOT.glob("*/[0-9][0-9]_*.ipynb")):
         assert path.stat().st_size < 1_000_000, f"{path} is over 1 MB"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_notebook_has_kernel_metadata(path):
+    """Without kernelspec/language_info, JupyterLab marks a notebook modified on opening."""
+    metadata = json.loads(path.read_text(encoding="utf-8"))["metadata"]
+    assert metadata.get("kernelspec") == KERNELSPEC, \
+        f"{path}: run `python tools/execute_notebooks.py {path.relative_to(ROOT)}`"
+    info = metadata.get("language_info", {})
+    assert info.get("name") == "python" and info.get("file_extension") == ".py" \
+        and re.fullmatch(r"3\.\d+\.\d+", info.get("version", "")), (path, info)
+
+
+def test_there_are_notebooks_to_check():
+    assert {p.parent.name for p in NOTEBOOKS} == {"notebooks", "solutions", "exercises"}

@@ -3,7 +3,9 @@
     python tools/execute_notebooks.py notebooks/01_bandits.ipynb solutions/01_bandits.ipynb
 
 Progress bars are switched off (RLCOURSE_NO_PROGRESS=1), so the stored outputs are the ones
-nbval reproduces. Prints each notebook's wall time and size: keep them under 60 s and 1 MB.
+nbval reproduces. The notebook gets the course's `kernelspec` and `language_info` metadata
+(rlcourse.exercises.set_kernel_metadata), so that opening it in JupyterLab does not mark it
+modified. Prints each notebook's wall time and size: keep them under 60 s and 1 MB.
 Then run `rlcourse exercises build` for changed solutions, and `python -m pytest PATH`.
 """
 
@@ -15,6 +17,8 @@ from pathlib import Path
 import nbformat
 from nbclient import NotebookClient
 
+from rlcourse.exercises import set_kernel_metadata
+
 
 def execute(path: Path, timeout: int = 600) -> float:
     notebook = nbformat.read(path, as_version=4)
@@ -25,6 +29,7 @@ def execute(path: Path, timeout: int = 600) -> float:
     seconds = time.perf_counter() - start
     for cell in notebook.cells:  # execution timestamps only make diffs noisy
         cell.metadata.pop("execution", None)
+    set_kernel_metadata(notebook)
     nbformat.write(notebook, path)
     return seconds
 
