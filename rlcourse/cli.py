@@ -2,6 +2,7 @@
 
     rlcourse doctor                       check the installation (exit 1 with a fix hint)
     rlcourse lab                          open the course in JupyterLab
+    rlcourse exercises start              copy the exercises into my-work/ (never overwriting)
     rlcourse exercises build|check        write exercises/ from solutions/, or check it is current
     rlcourse grade PATH... [--json]       grade student notebooks
     rlcourse bench NAME ...               run a named benchmark (see `rlcourse bench --help`)
@@ -92,6 +93,16 @@ def cmd_exercises(args):
     root = course_root()
     solutions = Path(args.solutions) if args.solutions else root / "solutions"
     out = Path(args.out) if args.out else root / "exercises"
+    if args.action == "start":
+        work = root / exercises.WORK_FOLDER
+        copied, kept = exercises.start(out, work)
+        for path in copied:
+            print(f"copied {path.relative_to(root)}")
+        if kept:
+            print(f"kept your {len(kept)} notebook(s) already in {work.relative_to(root)}/ "
+                  "(never overwritten)")
+        print(f"Your exercises are in {work.relative_to(root)}/: work there, git ignores it.")
+        return 0
     if args.action == "build":
         for path in exercises.build_all(solutions, out):
             print(f"wrote {path}")
@@ -183,12 +194,14 @@ def build_parser(argv=None):
                    help="extra arguments passed to `jupyter lab`")
     p.set_defaults(func=cmd_lab)
 
-    p = sub.add_parser("exercises", help="build the student notebooks or check they are current",
-                       description="build: write exercises/NN_name.ipynb from "
+    p = sub.add_parser("exercises", help="copy the exercises to my-work/; build or check them",
+                       description="start: copy exercises/NN_name_exercise.ipynb into my-work/ "
+                       "(git ignores it), never overwriting a notebook already there. "
+                       "build: write exercises/NN_name_exercise.ipynb from "
                        "solutions/NN_name.ipynb, replacing each ### BEGIN SOLUTION ... "
                        "### END SOLUTION block with a blank. check: exit 1 when exercises/ "
                        "differs from what build would write.")
-    p.add_argument("action", choices=["build", "check"])
+    p.add_argument("action", choices=["start", "build", "check"])
     p.add_argument("--solutions", help="folder of solution notebooks (default: solutions/)")
     p.add_argument("--out", help="folder of exercise notebooks (default: exercises/)")
     p.set_defaults(func=cmd_exercises)
