@@ -4,6 +4,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from rlcourse.plotting.colors import (ALIASES, METHOD_COLORS, REFERENCE,  # noqa: E402
@@ -45,3 +46,94 @@ def test_legend_outside_sits_right_of_the_axis():
     box = legend.get_window_extent()
     assert box.x0 >= ax.get_window_extent().x1
     plt.close(fig)
+
+
+from rlcourse.plotting.checks import figure_problems  # noqa: E402
+
+
+def _fig():
+    fig, ax = plt.subplots()
+    return fig, ax
+
+
+def test_a_complete_figure_has_no_problems():
+    fig, ax = _fig()
+    ax.plot(range(10), range(10), label="a")
+    ax.plot(range(10), range(10, 0, -1), label="b")
+    ax.set(title="two lines", xlabel="step", ylabel="value")
+    legend_outside(ax)
+    assert figure_problems(fig) == []
+    plt.close(fig)
+
+
+def test_missing_title_and_labels_are_named():
+    fig, ax = _fig()
+    ax.plot([0, 1], [0, 1])
+    problems = figure_problems(fig)
+    assert len(problems) == 3 and "no title" in problems[0]
+    fig.suptitle("a title for the figure")
+    ax.set_xlabel("x")
+    assert [p for p in figure_problems(fig)] == [
+        "axis 1: no y-axis label (ax.set_ylabel)"]
+    plt.close(fig)
+
+
+def test_shared_axes_and_colour_bars():
+    fig, axes = plt.subplots(1, 2, sharey=True)
+    for ax in axes:
+        image = ax.imshow([[0, 1], [2, 3]])
+        ax.set(title="panel", xlabel="column")
+    axes[0].set_ylabel("row")                    # the shared y axis is labelled once
+    bar = fig.colorbar(image, ax=axes[1])
+    assert [p for p in figure_problems(fig)] == [
+        "axis 3: a colour bar without a label (fig.colorbar(..., label='what the colours "
+        "mean'))"]
+    bar.set_label("value")
+    assert figure_problems(fig) == []
+    plt.close(fig)
+
+
+def test_a_legend_over_data_points_is_found():
+    fig, ax = _fig()
+    x = np.linspace(0, 1, 200)
+    for k in range(4):
+        ax.plot(x, x + k, label=f"line {k}")
+    ax.set(title="flat lines", xlabel="x", ylabel="y")
+    ax.legend(loc="center")
+    assert any("legend covers data" in p for p in figure_problems(fig))
+    legend_outside(ax)
+    assert figure_problems(fig) == []
+    plt.close(fig)
+
+
+def test_a_line_cut_off_by_the_y_limits_must_say_so():
+    fig, ax = _fig()
+    ax.plot([0, 1, 2], [0, 5, 100])
+    ax.set(title="a curve", xlabel="x", ylabel="y", ylim=(0, 10))
+    assert any("runs past the y-limits" in p for p in figure_problems(fig))
+    ax.set_title("a curve (y axis cut at 10)")
+    assert figure_problems(fig) == []
+    plt.close(fig)
+
+
+def test_a_band_says_what_it_is():
+    fig, ax = _fig()
+    ax.plot([0, 1], [0, 1])
+    ax.fill_between([0, 1], [-1, 0], [1, 2], alpha=0.2)
+    ax.set(title="mean", xlabel="x", ylabel="y")
+    assert any("shaded band" in p for p in figure_problems(fig))
+    ax.set_title("mean, band: +- 1 std over 5 runs")
+    assert figure_problems(fig) == []
+    plt.close(fig)
+
+
+def test_an_empty_axis_and_a_non_figure():
+    fig, axes = plt.subplots(1, 2)
+    axes[0].plot([0, 1], [0, 1])
+    axes[0].set(title="t", xlabel="x", ylabel="y")
+    assert any("empty axis" in p for p in figure_problems(fig))
+    axes[1].set_axis_off()
+    assert figure_problems(fig) == []
+    plt.close(fig)
+    with pytest.raises(TypeError, match="Figure"):
+        figure_problems("not a figure")

@@ -9,3 +9,5 @@ Every figure has labelled axes (with units), a title, and a legend when it has m
 line (placed where it covers no data), and a band says what it shows. Colours come from
 colors.py, so that a method looks the same in every unit. `plt.show()` is left to the notebook.
 """
+
+from rlcourse.plotting.checks import check_figures, figure_problems  # noqa: E402,F401
