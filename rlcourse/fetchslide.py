@@ -155,6 +155,77 @@ def sparse_reward(achieved_goal, desired_goal, threshold=DISTANCE_THRESHOLD):
     return -(distance > threshold).astype(np.float32)
 
 
+# --- files that hold weights, never code ------------------------------------------------------
+
+def _plain(obj):
+    """`obj` with numpy arrays turned into tensors and numpy scalars into Python numbers, so
+    that ``torch.load(weights_only=True)`` can read it back (it refuses numpy objects)."""
+    import torch
+
+    if isinstance(obj, np.ndarray):
+        return torch.from_numpy(np.array(obj))
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, str):
+        return str(obj)              # str subclasses such as torch.__version__ too
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(_plain(v) for v in obj)
+    return obj
+
+
+def save_file(path, **state):
+    """Save `state` atomically (`rlcourse.deep.nets.save_checkpoint`) in a form that
+    `load_file` reads without unpickling arbitrary objects: tensors, numbers, strings and
+    containers only."""
+    from rlcourse.deep.nets import save_checkpoint
+
+    return save_checkpoint(path, **_plain(state))
+
+
+def load_file(path, required=()):
+    """Load a file of `save_file` with ``weights_only=True``: a file that would need to run
+    code to load (a crafted pickle) is refused with a `UsageError`, never executed.
+
+    Files written before this format (numpy arrays inside) load too: numpy's array
+    reconstruction is the only extra type allowed.
+    """
+    import torch
+
+    from rlcourse.errors import UsageError
+
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{path} is a folder, not a file: move it away or point at the "
+                         "file inside it")
+    if not path.is_file():
+        raise UsageError(f"no file at {path}")
+    try:
+        from numpy._core.multiarray import _reconstruct
+    except ImportError:  # pragma: no cover - numpy 1
+        from numpy.core.multiarray import _reconstruct
+    allowed = [np.ndarray, np.dtype, _reconstruct]
+    allowed += [type(np.dtype(t)) for t in ("float32", "float64", "int64", "int32", "bool")]
+    try:
+        with torch.serialization.safe_globals(allowed):
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:
+        text = str(error)
+        if "Weights only load failed" in text or "Unsupported global" in text:
+            raise UsageError(f"{path} holds objects other than weights and numbers (loading "
+                             "it would run code it contains); refused. Only load files "
+                             "written by rlcourse, from a source you trust") from None
+        raise UsageError(f"cannot read {path} ({type(error).__name__}: {text[:200]}); it may "
+                         "be truncated or not an rlcourse file") from None
+    if not isinstance(state, dict):
+        raise UsageError(f"{path} is not an rlcourse file (it holds {type(state).__name__})")
+    missing = [key for key in required if key not in state]
+    if missing:
+        raise UsageError(f"{path} is not the right kind of file: it lacks {missing}")
+    return state
+
+
 # --- trained policies -------------------------------------------------------------------------
 
 class Policy:

@@ -117,8 +117,8 @@ def test_state_dict_carries_optimizer_and_buffer_and_forget_drops_them():
 def test_run_trajectories_is_seeded():
     envs = [make_env().unwrapped for _ in range(2)]
     agent = EliteAgent(EliteConfig(random_iterations=0), seed=0)
-    first, s1 = run_trajectories(envs, agent, [1, 2, 3], np.random.default_rng(0))
-    again, s2 = run_trajectories(envs, agent, [1, 2, 3], np.random.default_rng(0))
+    first, s1 = run_trajectories(envs, agent, [1, 2, 3], np.random.default_rng(0), steps=50)
+    again, s2 = run_trajectories(envs, agent, [1, 2, 3], np.random.default_rng(0), steps=50)
     assert len(first) == 3 and first[0][0].shape == (50, 28) and first[0][1].shape == (50, 4)
     np.testing.assert_array_equal(first[2][0], again[2][0])
     assert all(-50 <= t[2] <= 0 for t in first)

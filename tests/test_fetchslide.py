@@ -202,7 +202,7 @@ def test_train_refuses_bad_arguments_and_bad_checkpoints(tmp_path, capsys):
 def test_train_elite_runs_and_resumes(tmp_path):
     out = tmp_path / "elite"
     words = ["--algo", "elite", "--out", out, "--trajectories", 4, "--random-iterations", 1,
-             "--eval-every", 200, "--eval-episodes", 2]
+             "--max-episode-steps", 50, "--eval-every", 200, "--eval-episodes", 2]
     assert train(*words, "--steps", 400) == 0
     state = load_checkpoint(out / "checkpoint.pt")
     assert state["steps"] == 400 and state["agent"]["iteration"] == 2

@@ -36,7 +36,8 @@ from rlcourse.fetchslide import ACTION_SIZE, EPISODE_STEPS, INPUT_SIZE, flatten_
 
 @dataclass
 class EliteConfig:
-    """Seed 002's settings (D = 100, 50 random iterations, top 30%, buffer 100 / drop 20)."""
+    """The student report's settings (section 2.5): T = 200, D = 100, 50 random iterations,
+    the top 30%, a buffer of 100 successes that drops its oldest 20 when full."""
 
     hidden: int = 256
     layers: int = 3
@@ -49,6 +50,8 @@ class EliteConfig:
     buffer_size: int = 100
     buffer_drop: int = 20
     sorted_buffer: bool = False
+    max_episode_steps: int = 200     # T, steps per trajectory (section 2.5: a random agent
+                                     # then reaches the goal about 1% of the time)
 
     def to_dict(self):
         return asdict(self)
@@ -186,7 +189,8 @@ class EliteAgent:
         """
         returns = [t[2] for t in trajectories]
         kept = 0
-        for i in select_elite(returns, self.config.elite_fraction):
+        for i in select_elite(returns, self.config.elite_fraction,
+                              min_return=-self.config.max_episode_steps):
             kept += self.buffer.add(*trajectories[i])
         return kept
 
@@ -223,22 +227,26 @@ class EliteAgent:
         self.iteration = int(state["iteration"])
 
 
-def run_trajectories(envs, agent, seeds, rng, explore=True):
+def run_trajectories(envs, agent, seeds, rng, explore=True, steps=None, reached=None):
     """One trajectory per seed, `len(envs)` environments in lockstep (Algorithm 2).
 
-    Returns ``(trajectories, successes)``: ``(inputs (T, 28), actions (T, 4), return)`` per
-    trajectory and whether its last step succeeded.
+    Each runs `steps` steps (default: the agent's ``max_episode_steps``, T) on unwrapped
+    environments, so no 50-step time limit cuts it short. Returns ``(trajectories,
+    successes)``: ``(inputs (T, 28), actions (T, 4), return)`` per trajectory and whether its
+    last step succeeded. When `reached` is a list, it receives, per trajectory, whether the
+    puck was within 5 cm of the goal at any step (reward 0 once: what makes it elite).
     """
+    T = int(steps or agent.config.max_episode_steps)
     trajectories, successes = [], []
     for start in range(0, len(seeds), len(envs)):
         chunk = seeds[start:start + len(envs)]
         n = len(chunk)
         current = [env.reset(seed=int(s))[0] for env, s in zip(envs, chunk)]
-        inputs = np.zeros((n, EPISODE_STEPS, INPUT_SIZE), np.float32)
-        actions = np.zeros((n, EPISODE_STEPS, ACTION_SIZE), np.float32)
+        inputs = np.zeros((n, T, INPUT_SIZE), np.float32)
+        actions = np.zeros((n, T, ACTION_SIZE), np.float32)
         returns = np.zeros(n)
         last = np.zeros(n)
-        for t in range(EPISODE_STEPS):
+        for t in range(T):
             inputs[:, t] = np.stack([flatten_obs(o) for o in current])
             actions[:, t] = agent.act(inputs[:, t], rng, explore)
             for i in range(n):
@@ -247,4 +255,6 @@ def run_trajectories(envs, agent, seeds, rng, explore=True):
                 last[i] = info["is_success"]
         trajectories += [(inputs[i], actions[i], returns[i]) for i in range(n)]
         successes += list(last)
+        if reached is not None:
+            reached += [bool(r > -T) for r in returns]
     return trajectories, np.array(successes)

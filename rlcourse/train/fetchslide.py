@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rlcourse.errors import UsageError
+from rlcourse.fetchslide import EPISODE_STEPS
 
 NAME = "fetchslide"
 HELP = "train a FetchSlide policy (HER or the seed report's elite-batch method)"
@@ -46,14 +47,18 @@ HER_OPTIONS = {"td3": bool, "batch_size": int, "updates_per_cycle": int,
                "random_eps": float, "noise_eps": float, "action_l2": float}
 ELITE_OPTIONS = {"trajectories": int, "elite_fraction": float, "random_iterations": int,
                  "noise_std": float, "lr": float, "epochs_per_iteration": int,
-                 "sorted_buffer": bool}
+                 "sorted_buffer": bool, "max_episode_steps": int, "buffer_size": int}
 
 
 def add_arguments(parser):
     parser.add_argument("--algo", choices=["her", "elite"], required=True,
                         help="her: DDPG/TD3 + hindsight replay; elite: seed 002's method")
-    parser.add_argument("--steps", type=int, required=True, metavar="N",
-                        help="total environment steps of the run (resumed runs included)")
+    parser.add_argument("--steps", type=int, default=None, metavar="N",
+                        help="total environment steps of the run (resumed runs included); "
+                        "required for her; elite defaults to --iterations")
+    parser.add_argument("--iterations", type=int, default=None, metavar="K",
+                        help="elite only: total iterations of the run (default 400, the "
+                        "student report's), K x D x T steps")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="run folder: checkpoint.pt, eval.csv, policy.pt, best_policy.pt, "
                         "snapshots/")
@@ -76,6 +81,9 @@ def add_arguments(parser):
     parser.add_argument("--forget-on-resume", action="store_true",
                         help="elite only: on --resume drop the optimizer state and the elite "
                         "buffer, as the seed report's restarts did (to reproduce them)")
+    parser.add_argument("--keep-checkpoints", type=int, default=None, metavar="K",
+                        help="elite only: also keep a copy of the checkpoint every K "
+                        "iterations in DIR/checkpoints/ (to branch other runs from)")
     parser.add_argument("--checkpoint-minutes", type=float, default=5.0, metavar="M",
                         help="write checkpoint.pt every M minutes of training (default 5)")
     g = parser.add_argument_group("HER hyperparameters (defaults: baselines' her)")
@@ -128,9 +136,19 @@ def write_csv(path, rows):
     os.replace(temporary, path)
 
 
+def _policy_state(actor, normalizer, algo, config, extra=None):
+    state = {"kind": POLICY_KIND, "algo": algo, "hidden": config["hidden"],
+             "layers": config["layers"], "actor": {k: v.clone() for k, v in
+                                                  actor.state_dict().items()},
+             "normalizer": None if normalizer is None else normalizer.state_dict(),
+             "obs_clip": config.get("obs_clip", None)}
+    state.update(extra or {})
+    return state
+
+
 def save_policy(path, actor, normalizer, algo, config, extra=None):
     """The small file `rlcourse.load_policy` reads: actor weights and normaliser only."""
-    from rlcourse.deep.nets import save_checkpoint
+    from rlcourse.fetchslide import save_file
 
     state = {"kind": POLICY_KIND, "algo": algo, "hidden": config["hidden"],
              "layers": config["layers"], "actor": {k: v.clone() for k, v in
@@ -138,32 +156,40 @@ def save_policy(path, actor, normalizer, algo, config, extra=None):
              "normalizer": None if normalizer is None else normalizer.state_dict(),
              "obs_clip": config.get("obs_clip", None)}
     state.update(extra or {})
-    return save_checkpoint(path, **state)
+    return save_file(path, **state)
 
 
-def evaluate(policy_fn, seeds, envs=None):
+def evaluate(policy_fn, seeds, envs=None, steps=None):
     """Deterministic episodes from ``reset(seed=s)``, `len(envs)` at a time (lockstep).
 
-    `policy_fn` maps a batch of 28 flat inputs (n, 28) to actions (n, 4). Returns the
-    per-episode success (0/1 at the last step) and final puck-goal distance (m).
+    `policy_fn` maps a batch of 28 flat inputs (n, 28) to actions (n, 4). Each episode runs
+    `steps` steps (default 50, the standard episode). Returns the per-episode success (0/1
+    at the last step) and final puck-goal distance (m); with `steps` given, also whether the
+    goal was reached at any step.
     """
-    from rlcourse.fetchslide import EPISODE_STEPS, flatten_obs, make_env
+    from rlcourse.fetchslide import flatten_obs, make_env
 
     envs = envs or [make_env().unwrapped for _ in range(10)]
-    successes, distances = [], []
+    horizon = EPISODE_STEPS if steps is None else int(steps)
+    successes, distances, reached = [], [], []
     for start in range(0, len(seeds), len(envs)):
         chunk = seeds[start:start + len(envs)]
         current = [env.reset(seed=int(s))[0] for env, s in zip(envs, chunk)]
         infos = [None] * len(chunk)
-        for _ in range(EPISODE_STEPS):
+        ever = np.zeros(len(chunk), bool)
+        for _ in range(horizon):
             x = np.stack([flatten_obs(o) for o in current])
             actions = np.asarray(policy_fn(x), dtype=np.float32)
             for i in range(len(chunk)):
                 current[i], _, _, _, infos[i] = envs[i].step(actions[i])
+                ever[i] |= bool(infos[i]["is_success"])
         for o, info in zip(current, infos):
             successes.append(float(info["is_success"]))
             distances.append(float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"])))
-    return np.array(successes), np.array(distances)
+        reached += ever.tolist()
+    if steps is None:
+        return np.array(successes), np.array(distances)
+    return np.array(successes), np.array(distances), np.array(reached, float)
 
 
 class _Stop:
@@ -189,8 +215,12 @@ class _Stop:
 
 def command_line(args):
     """The command that `args` stand for, as a list (recorded in the checkpoint)."""
-    words = ["rlcourse", "train", NAME, "--algo", args.algo, "--steps", str(args.steps),
-             "--out", str(args.out)]
+    words = ["rlcourse", "train", NAME, "--algo", args.algo]
+    if args.steps is not None:
+        words += ["--steps", str(args.steps)]
+    if getattr(args, "iterations", None) is not None:
+        words += ["--iterations", str(args.iterations)]
+    words += ["--out", str(args.out)]
     if args.resume:
         words.append("--resume")
     for name in ("seed", "max_minutes", "workers", "eval_every", "eval_episodes",
@@ -204,6 +234,8 @@ def command_line(args):
         words.append("--forget-on-resume")
     if args.threads != 1:
         words += ["--threads", str(args.threads)]
+    if getattr(args, "keep_checkpoints", None):
+        words += ["--keep-checkpoints", str(args.keep_checkpoints)]
     if args.checkpoint_minutes != 5.0:
         words += ["--checkpoint-minutes", str(args.checkpoint_minutes)]
     return words
@@ -229,13 +261,16 @@ def format_seconds(seconds):
 # --- checkpoints ------------------------------------------------------------------------------
 
 def _load_run(out, algo):
-    from rlcourse.deep.nets import load_checkpoint
+    from rlcourse.fetchslide import load_file
 
     path = out / CHECKPOINT
+    if path.is_dir():
+        raise UsageError(f"--resume: {path} is a folder, not a checkpoint file; move it "
+                         "away (nothing in it was touched) and resume from a real checkpoint")
     if not path.is_file():
         raise UsageError(f"--resume: no checkpoint at {path}; start a fresh run without "
                          "--resume, or point --out at the run folder")
-    state = load_checkpoint(path, required=("kind", "algo", "config", "agent", "steps"))
+    state = load_file(path, required=("kind", "algo", "config", "agent", "steps"))
     if state["kind"] != KIND:
         raise UsageError(f"{path} is not a FetchSlide training checkpoint (kind "
                          f"{state['kind']!r})")
@@ -265,11 +300,17 @@ def _check_resume_options(args, names, stored):
 
 
 def _validate(args):
-    if args.steps <= 0:
+    if args.steps is None and args.algo == "her":
+        raise UsageError("--algo her needs --steps N (the run's total environment steps)")
+    if args.steps is not None and args.iterations is not None:
+        raise UsageError("give --steps or --iterations, not both")
+    if args.steps is not None and args.steps <= 0:
         raise UsageError(f"--steps must be positive, got {args.steps}")
+    if args.iterations is not None and args.iterations <= 0:
+        raise UsageError(f"--iterations must be positive, got {args.iterations}")
     for name in ("eval_every", "eval_episodes", "batch_size", "updates_per_cycle",
                  "episodes_per_cycle", "buffer_episodes", "trajectories",
-                 "epochs_per_iteration"):
+                 "epochs_per_iteration", "max_episode_steps", "buffer_size"):
         value = getattr(args, name, None)
         if value is not None and value <= 0:
             raise UsageError(f"--{name.replace('_', '-')} must be positive, got {value}")
@@ -300,6 +341,8 @@ def _restore(args, out, kind, options, config_class, agent_class, what):
     import torch
 
     state = _load_run(out, kind)
+    if kind == "elite":      # runs from before T was an option ran 50-step trajectories
+        state["config"].setdefault("max_episode_steps", EPISODE_STEPS)
     _check_resume_options(args, options, state["config"])
     try:
         config = config_class(**state["config"])
@@ -324,7 +367,7 @@ def _her(args, out, stop):
     import torch
 
     from rlcourse.deep.her import HERAgent, HERConfig
-    from rlcourse.deep.nets import save_checkpoint
+    from rlcourse.fetchslide import save_file
     from rlcourse.progress import progress
     from rlcourse.deep.her import make_collector
 
@@ -355,9 +398,9 @@ def _her(args, out, stop):
     out.mkdir(parents=True, exist_ok=True)
 
     def checkpoint():
-        save_checkpoint(out / CHECKPOINT, kind=KIND, algo="her", config=config.to_dict(),
-                        agent=agent.state_dict(), rng=rng.bit_generator.state,
-                        torch_rng=torch.get_rng_state(), versions=versions(), **run)
+        save_file(out / CHECKPOINT, kind=KIND, algo="her", config=config.to_dict(),
+                  agent=agent.state_dict(), rng=rng.bit_generator.state,
+                  torch_rng=torch.get_rng_state(), versions=versions(), **run)
         save_policy(out / "policy.pt", agent.actor, agent.normalizer, "her", config.to_dict(),
                     {"steps": run["steps"], "train_seconds": run["train_seconds"]})
 
@@ -465,12 +508,31 @@ def _her(args, out, stop):
 
 # --- the seed report's elite method -----------------------------------------------------------
 
+ITERATION_CSV = "iterations.csv"
+ITERATION_FIELDS = ["iteration", "steps", "episodes", "train_reached", "train_success",
+                    "mean_return", "elite", "buffer", "loss", "train_seconds", "cpu_seconds"]
+ELITE_EVAL_FIELDS = ["iteration", "steps", "episodes", "train_seconds", "cpu_seconds",
+                     "reached_T", "success_T", "mean_final_distance_T", "success_rate",
+                     "mean_final_distance", "train_reached", "buffer", "loss"]
+
+
+def _write_rows(path, rows, fields):
+    path = Path(path)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: row.get(k, "") for k in fields})
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(buffer.getvalue())
+    os.replace(temporary, path)
+
+
 def _elite(args, out, stop):
     import torch
 
     from rlcourse.deep.elite import EliteAgent, EliteConfig, run_trajectories
-    from rlcourse.deep.nets import save_checkpoint
-    from rlcourse.fetchslide import make_env
+    from rlcourse.fetchslide import make_env, save_file
     from rlcourse.progress import progress
 
     torch.set_num_threads(1)
@@ -482,6 +544,7 @@ def _elite(args, out, stop):
         run = {k: state[k] for k in ("seed", "steps", "episodes", "train_seconds",
                                      "cpu_seconds", "history", "commands", "best_success",
                                      "settings")}
+        run["iterations"] = list(state.get("iterations", []))
     else:
         if args.forget_on_resume:
             raise UsageError("--forget-on-resume only applies with --resume")
@@ -490,42 +553,56 @@ def _elite(args, out, stop):
         agent = EliteAgent(config, seed=seed)
         rng = np.random.default_rng(seed)
         run = {"seed": seed, "steps": 0, "episodes": 0, "train_seconds": 0.0,
-               "cpu_seconds": 0.0, "history": [], "commands": [], "best_success": -1.0,
-               "settings": {"eval_every": args.eval_every or 10_000,
+               "cpu_seconds": 0.0, "history": [], "iterations": [], "commands": [],
+               "best_success": -1.0,
+               "settings": {"eval_every": args.eval_every
+                            or 10 * config.trajectories * config.max_episode_steps,
                             "eval_episodes": args.eval_episodes or 50}}
     settings = run["settings"]
     for name in ("eval_every", "eval_episodes"):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
+    T = config.max_episode_steps
+    steps_per_iteration = config.trajectories * T
+    target = args.steps if args.steps is not None else (
+        (args.iterations or 400) * steps_per_iteration)
     run["commands"].append({"argv": command_line(args),
                             "started_steps": run["steps"],
                             "forget_on_resume": bool(args.forget_on_resume),
                             "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
     out.mkdir(parents=True, exist_ok=True)
     policy_config = {"hidden": config.hidden, "layers": config.layers, "obs_clip": None}
+    if args.resume:
+        print(f"resuming {out} at iteration {agent.iteration} ({run['steps']} steps, "
+              f"{format_seconds(run['train_seconds'])} trained); "
+              f"{max(0, target - run['steps'])} steps left of {target}"
+              + ("; optimizer state and elite buffer dropped (--forget-on-resume)"
+                 if args.forget_on_resume else ""), file=sys.stderr, flush=True)
 
     def checkpoint():
-        save_checkpoint(out / CHECKPOINT, kind=KIND, algo="elite", config=config.to_dict(),
-                        agent=agent.state_dict(), rng=rng.bit_generator.state,
-                        torch_rng=torch.get_rng_state(), versions=versions(), **run)
-        save_policy(out / "policy.pt", agent.policy, None, "elite", policy_config,
-                    {"steps": run["steps"], "train_seconds": run["train_seconds"]})
+        save_file(out / CHECKPOINT, kind=KIND, algo="elite", config=config.to_dict(),
+                  agent=agent.state_dict(), rng=rng.bit_generator.state,
+                  torch_rng=torch.get_rng_state(), versions=versions(), **run)
+        save_file(out / "policy.pt", **_policy_state(agent.policy, None, "elite",
+                                                     policy_config,
+                                                     {"steps": run["steps"],
+                                                      "train_seconds": run["train_seconds"]}))
 
     envs = [make_env().unwrapped for _ in range(10)]
     eval_seeds = list(range(EVAL_SEED_START, EVAL_SEED_START + settings["eval_episodes"]))
-    steps_per_iteration = config.trajectories * 50
     last_checkpoint, started = time.monotonic(), time.monotonic()
     base_seconds = run["train_seconds"]
     base_cpu, cpu_started = run["cpu_seconds"], time.process_time()
     limit = None if args.max_minutes is None else args.max_minutes * 60.0
     session_steps = run["steps"]
-    bar = progress(total=args.steps, initial=min(run["steps"], args.steps), unit="step",
+    bar = progress(total=target, initial=min(run["steps"], target), unit="step",
                    desc="elite", dynamic_ncols=True, file=sys.stderr,
                    mininterval=2.0 if sys.stderr.isatty() else 30.0)
     reason = "steps reached"
     next_eval = (run["steps"] // settings["eval_every"] + 1) * settings["eval_every"]
+    first = True
     try:
-        while run["steps"] < args.steps:
+        while run["steps"] < target:
             if stop.requested:
                 reason = "stopped by a signal"
                 break
@@ -533,43 +610,67 @@ def _elite(args, out, stop):
                 reason = f"--max-minutes {args.max_minutes} reached"
                 break
             seeds = rng.integers(0, 2**31 - 1, config.trajectories)
-            trajectories, successes = run_trajectories(envs, agent, seeds, rng)
+            reached = []
+            trajectories, successes = run_trajectories(envs, agent, seeds, rng,
+                                                       reached=reached)
             kept = agent.observe(trajectories)
             loss = agent.train()
             run["steps"] += steps_per_iteration
             run["episodes"] += len(trajectories)
             run["train_seconds"] = base_seconds + time.monotonic() - started
             run["cpu_seconds"] = base_cpu + time.process_time() - cpu_started
+            run["iterations"].append({
+                "iteration": agent.iteration, "steps": run["steps"],
+                "episodes": run["episodes"], "train_reached": round(float(np.mean(reached)), 4),
+                "train_success": round(float(successes.mean()), 4),
+                "mean_return": round(float(np.mean([t[2] for t in trajectories])), 3),
+                "elite": kept, "buffer": len(agent.buffer),
+                "loss": "" if np.isnan(loss) else round(loss, 6),
+                "train_seconds": round(run["train_seconds"], 1),
+                "cpu_seconds": round(run["cpu_seconds"], 1)})
+            _write_rows(out / ITERATION_CSV, run["iterations"], ITERATION_FIELDS)
             bar.update(steps_per_iteration)
-            left = time_left(run["steps"], args.steps, time.monotonic() - started,
+            left = time_left(run["steps"], target, time.monotonic() - started,
                              run["steps"] - session_steps, run["train_seconds"], limit)
-            bar.set_postfix(success=f"{successes.mean():.2f}", elite=kept,
+            bar.set_postfix(reached=f"{np.mean(reached):.2f}", elite=kept,
                             left=format_seconds(left), refresh=False)
             if run["steps"] >= next_eval:
                 next_eval += settings["eval_every"]
-                succ, dist = evaluate(lambda x: agent.act(x, rng, explore=False), eval_seeds,
-                                      envs)
-                row = {"steps": run["steps"], "episodes": run["episodes"],
-                       "updates": agent.iteration * config.epochs_per_iteration,
+                greedy = lambda x: agent.act(x, rng, explore=False)  # noqa: E731
+                succ_t, dist_t, reach_t = evaluate(greedy, eval_seeds, envs, steps=T)
+                succ, dist, _ = evaluate(greedy, eval_seeds, envs, steps=EPISODE_STEPS)
+                row = {"iteration": agent.iteration, "steps": run["steps"],
+                       "episodes": run["episodes"],
                        "train_seconds": round(run["train_seconds"], 1),
                        "cpu_seconds": round(run["cpu_seconds"], 1),
+                       "reached_T": round(float(reach_t.mean()), 4),
+                       "success_T": round(float(succ_t.mean()), 4),
+                       "mean_final_distance_T": round(float(dist_t.mean()), 4),
                        "success_rate": round(float(succ.mean()), 4),
                        "mean_final_distance": round(float(dist.mean()), 4),
-                       "train_success": round(float(successes.mean()), 4),
-                       "loss": "" if np.isnan(loss) else round(loss, 6),
-                       "iterations": agent.iteration, "buffer": len(agent.buffer)}
+                       "train_reached": round(float(np.mean(reached)), 4),
+                       "buffer": len(agent.buffer),
+                       "loss": "" if np.isnan(loss) else round(loss, 6)}
                 run["history"].append(row)
-                write_csv(out / EVAL_CSV, run["history"])
+                _write_rows(out / EVAL_CSV, run["history"], ELITE_EVAL_FIELDS)
                 bar.write(json.dumps(row), file=sys.stderr)
                 if row["success_rate"] >= run["best_success"]:
                     run["best_success"] = row["success_rate"]
-                    save_policy(out / "best_policy.pt", agent.policy, None, "elite",
-                                policy_config, {"steps": run["steps"],
-                                                "train_seconds": row["train_seconds"],
-                                                "eval_success": row["success_rate"]})
-            if time.monotonic() - last_checkpoint >= args.checkpoint_minutes * 60:
-                checkpoint()
-                last_checkpoint = time.monotonic()
+                    save_file(out / "best_policy.pt", **_policy_state(
+                        agent.policy, None, "elite", policy_config,
+                        {"steps": run["steps"], "train_seconds": row["train_seconds"],
+                         "eval_success": row["success_rate"]}))
+            keep = args.keep_checkpoints and agent.iteration % args.keep_checkpoints == 0
+            if (first or keep
+                    or time.monotonic() - last_checkpoint >= args.checkpoint_minutes * 60):
+                checkpoint()               # the first right after the first iteration
+                last_checkpoint, first = time.monotonic(), False
+                if keep:
+                    import shutil
+
+                    (out / "checkpoints").mkdir(exist_ok=True)
+                    shutil.copyfile(out / CHECKPOINT, out / "checkpoints"
+                                    / f"iteration_{agent.iteration:04d}.pt")
     except KeyboardInterrupt:
         reason = "interrupted"
     finally:
@@ -577,7 +678,8 @@ def _elite(args, out, stop):
     run["train_seconds"] = base_seconds + time.monotonic() - started
     run["cpu_seconds"] = base_cpu + time.process_time() - cpu_started
     checkpoint()
-    write_csv(out / EVAL_CSV, run["history"])
+    if run["history"]:
+        _write_rows(out / EVAL_CSV, run["history"], ELITE_EVAL_FIELDS)
     return {"algo": "elite", "out": str(out), "steps": run["steps"],
             "iterations": agent.iteration, "episodes": run["episodes"],
             "train_seconds": round(run["train_seconds"], 1),
