@@ -146,3 +146,51 @@ def test_shipped_cartpole_policies_are_small_and_balance():
         assert evaluate(lambda obs: policy.predict(obs)[0], envs, seed=123).mean() > 400
     with pytest.raises(UsageError, match="shipped CartPole policies"):
         load_policy("ppo")
+
+
+class _OneStepBandit(gym.Env):
+    """Every action ends the episode with reward 1: Q(s, a) = 1 for both actions."""
+
+    observation_space = spaces.Discrete(1)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        return 0, {}
+
+    def step(self, action):
+        return 0, 1.0, True, False, {}
+
+
+def test_loss_and_q_value_logs_follow_the_values_being_learned():
+    model = DQN(_OneStepBandit(), learning_starts=10, train_freq=1, gradient_steps=1,
+                learning_rate=1e-2, seed=0).learn(1_000, progress_bar=False)
+    # training starts once a batch (64) is stored: 937 phases, one entry per 100 of them,
+    # the last for the remaining 37
+    assert len(model.losses) == len(model.q_means) == len(model.loss_steps) == 10
+    assert model.loss_steps == [163 + 100 * i for i in range(9)] + [1_000]
+    assert model.q_means[-1] == pytest.approx(1.0, abs=0.02)       # Q(s, a) -> r = 1
+    assert abs(model.q_means[0] - 1.0) > 5 * abs(model.q_means[-1] - 1.0)
+    assert model.losses[-1] < 1e-3 < model.losses[0]
+
+
+def test_cartpole_training_writes_dqn_diagnostics(tmp_path):
+    import argparse
+
+    from rlcourse.train import cartpole
+
+    parser = argparse.ArgumentParser()
+    cartpole.add_arguments(parser)
+    args = parser.parse_args(["--algo", "dqn", "--variant", "no-target", "--seeds", "3",
+                              "--timesteps", "1500", "--eval-every", "500",
+                              "--eval-episodes", "3", "--out", str(tmp_path)])
+    cartpole.run(args)
+    rows = cartpole.load_diagnostics(tmp_path / "dqn_diagnostics.csv")
+    assert [r["step"] for r in rows] == [500, 1000, 1500]
+    assert rows[0]["loss"] is None and rows[-1]["loss"] > 0     # training starts at 1,000
+    assert all(r["variant"] == "no-target" and r["seed"] == 3 for r in rows)
+    assert all(0.0 <= r["push_left"] <= 1.0 for r in rows)
+    curves = [r for r in cartpole.load_curves(tmp_path / "curves.csv")]
+    assert [r["mean_return"] for r in curves] == [r["mean_return"] for r in rows]
+    with pytest.raises(UsageError, match="no DQN diagnostics"):
+        cartpole.load_diagnostics(tmp_path / "missing.csv")

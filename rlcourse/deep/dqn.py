@@ -166,6 +166,11 @@ class DQN:
     Ablations: ``buffer_size=1, batch_size=1`` trains on the latest transition only (no
     replay); ``target_update_interval=1, tau=1.0`` bootstraps from Q itself (no target).
 
+    Logs for diagnosis: every 100 training phases, ``losses`` gets the mean loss,
+    ``q_means`` the mean Q(s, a) of the replayed batches, and ``loss_steps`` the environment
+    step. With rewards in [0, 1] and discount gamma no return exceeds 1 / (1 - gamma), so
+    Q-values far above it mean the bootstrapped values diverge.
+
     Hyperparameters (all explicit, with defaults tuned for CartPole-v1 on a CPU):
       learning_rate (Adam), buffer_size, learning_starts (random-free warm-up steps before
       the first update), batch_size, gamma, train_freq and gradient_steps (updates per
@@ -226,7 +231,9 @@ class DQN:
         self.num_updates = 0         # gradient steps taken
         self.episode_returns = []    # return of every finished training episode
         self.episode_ends = []       # num_timesteps at which each of them ended
-        self.losses = []             # one mean loss per training phase, for plotting
+        self.losses = []             # mean loss of every 100 training phases, for plotting
+        self.q_means = []            # mean Q(s, a) of the same replayed batches
+        self.loss_steps = []         # num_timesteps when each of these entries was recorded
         self.exploration_rate = exploration_initial_eps
         self._obs = None             # the current observation between calls to learn
 
@@ -253,8 +260,13 @@ class DQN:
     # -- learning -----------------------------------------------------------------------
 
     def _train(self):
-        """`gradient_steps` updates of Q on replayed mini-batches; returns the mean loss."""
-        total = 0.0
+        """`gradient_steps` updates of Q on replayed mini-batches.
+
+        Returns the mean loss and the mean Q(s, a) of the batches before their updates
+        (what the network predicts for the replayed pairs: the diagnosis of diverging
+        values in unit 09 watches it).
+        """
+        total, q_total = 0.0, 0.0
         for _ in range(self.gradient_steps):
             batch = self.replay.sample(self.batch_size)
             obs = torch.from_numpy(batch["obs"])
@@ -277,7 +289,8 @@ class DQN:
             self.optimizer.step()
             self.num_updates += 1
             total += loss.item()
-        return total / self.gradient_steps
+            q_total += q.detach().mean().item()
+        return total / self.gradient_steps, q_total / self.gradient_steps
 
     def _update_target(self):
         if self.tau >= 1.0:
@@ -310,7 +323,7 @@ class DQN:
         start = self.num_timesteps
         decay = int(self.exploration_fraction * total_timesteps)
         obs_features = encode(self.observation_space, self._obs)[0]
-        losses = []
+        losses, q_means = [], []
         bar = {} if progress_bar else {"disable": True}
         for _ in progress(range(int(total_timesteps)), desc="DQN", **bar):
             step = self.num_timesteps - start
@@ -336,17 +349,24 @@ class DQN:
             self._obs, obs_features = next_obs, next_features
             if self.num_timesteps > self.learning_starts and len(self.replay) >= self.batch_size:
                 if self.num_timesteps % self.train_freq == 0:
-                    losses.append(self._train())
+                    loss, q_mean = self._train()
+                    losses.append(loss)
+                    q_means.append(q_mean)
                 if self.num_timesteps % self.target_update_interval == 0:
                     self._update_target()
             if len(losses) >= 100:
-                self.losses.append(float(np.mean(losses)))
-                losses = []
+                self._log_losses(losses, q_means)
+                losses, q_means = [], []
             if callback is not None and callback(self) is False:
                 break
         if losses:
-            self.losses.append(float(np.mean(losses)))
+            self._log_losses(losses, q_means)
         return self
+
+    def _log_losses(self, losses, q_means):
+        self.losses.append(float(np.mean(losses)))
+        self.q_means.append(float(np.mean(q_means)))
+        self.loss_steps.append(self.num_timesteps)
 
     # -- saving ---------------------------------------------------------------------------
 

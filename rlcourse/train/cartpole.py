@@ -4,6 +4,7 @@
     rlcourse train cartpole --algo a2c --seeds 0 --save-policy --out rlcourse/data/cartpole
     rlcourse train cartpole --algo dqn --variant no-replay --seeds 0 1 2 --out DIR
     rlcourse train cartpole --algo one-step-ac --seeds 0 1 2 --out DIR
+    rlcourse train cartpole --algo dqn --variant no-target --seeds 0 1 2 3 4 --out DIR
 
 Every `--eval-every` environment steps (2,000) the greedy policy plays `--eval-episodes`
 (20) episodes, seeds 10,000 and up, exactly as the benchmarks ``rlcourse bench
@@ -15,7 +16,14 @@ the best mean), so the shipped policy is the one whose score the log shows.
 
 The DQN variants are the ablations of unit 09: ``no-replay`` trains on the latest
 transition only (buffer and batch of 1), ``no-target`` bootstraps from the online network
-(target copied every step), ``neither`` does both.
+(target copied every step), ``neither`` does both, and ``no-target-small-lr`` is
+``no-target`` with a ten times smaller learning rate (2.3e-4). DQN runs also write
+``DIR/dqn_diagnostics.csv`` (columns variant, seed, step, mean_return, loss, q_batch,
+q_start, push_left; rows of the same variant and seed replaced): at each evaluation the
+mean Huber loss and the mean Q(s, a) of the replayed batches since the previous
+evaluation, the mean of max_a Q(s_0, a) over the evaluation episodes' start states, and
+the share of those start states whose greedy action is 0 (push left). Unit 09 diagnoses
+the ablations with it: on CartPole no discounted return exceeds 1 / (1 - 0.99) = 100.
 
 `load_policy("dqn")` / `load_policy("a2c")` loads the shipped policies.
 """
@@ -26,6 +34,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import torch
 
 from rlcourse.errors import UsageError
@@ -43,8 +52,11 @@ VARIANTS = {
     "no-target": {"target_update_interval": 1, "tau": 1.0},
     "neither": {"buffer_size": 1, "batch_size": 1, "learning_starts": 1,
                 "target_update_interval": 1, "tau": 1.0},
+    "no-target-small-lr": {"target_update_interval": 1, "tau": 1.0, "learning_rate": 2.3e-4},
 }
 COLUMNS = ["algo", "variant", "seed", "step", "mean_return", "seconds"]
+DIAGNOSTIC_COLUMNS = ["variant", "seed", "step", "mean_return", "loss", "q_batch", "q_start",
+                      "push_left"]
 
 
 def add_arguments(parser):
@@ -103,6 +115,9 @@ class CurveLogger:
         self.envs = [gym.make("CartPole-v1") for _ in range(episodes)]
         self.save_to, self.best = save_to, float("-inf")
         self.rows, self.start = [], time.perf_counter()
+        self.diagnostics = []        # DQN only: loss and Q-values at each evaluation
+        self.start_states = np.stack([env.reset(seed=10_000 + i)[0]
+                                      for i, env in enumerate(self.envs)])
 
     def __call__(self, model):
         steps = _steps(model)
@@ -114,10 +129,28 @@ class CurveLogger:
         self.rows.append({"algo": self.algo, "variant": self.variant, "seed": self.seed,
                           "step": steps, "mean_return": round(mean, 2),
                           "seconds": round(time.perf_counter() - self.start, 2)})
+        if self.algo == "dqn":
+            self.diagnostics.append(self._diagnose(model, steps, mean))
         if self.save_to is not None and mean > self.best:
             self.best = mean
             model.save(self.save_to)
         return True
+
+
+    def _diagnose(self, model, steps, mean):
+        """The DQN's loss and Q-values at this evaluation (see the module docstring)."""
+        since = self.diagnostics[-1]["step"] if self.diagnostics else 0
+        recent = [i for i, s in enumerate(model.loss_steps) if since < s <= steps]
+        q_start = model.q_values(self.start_states)
+
+        def average(values):
+            return round(float(np.mean([values[i] for i in recent])), 4) if recent else ""
+
+        return {"variant": self.variant, "seed": self.seed, "step": steps,
+                "mean_return": round(mean, 2), "loss": average(model.losses),
+                "q_batch": average(model.q_means),
+                "q_start": round(float(q_start.max(axis=1).mean()), 4),
+                "push_left": round(float((q_start.argmax(axis=1) == 0).mean()), 4)}
 
 
 def _learn(model, algo, timesteps, callback):
@@ -150,6 +183,9 @@ def run(args):
         model = _model(args.algo, args.variant, seed)
         _learn(model, args.algo, timesteps, logger)
         write_rows(out / "curves.csv", logger.rows, {(args.algo, args.variant, seed)})
+        if logger.diagnostics:
+            merge_csv_rows(out / "dqn_diagnostics.csv", logger.diagnostics,
+                           DIAGNOSTIC_COLUMNS, ("variant", "seed"), {(args.variant, seed)})
         best = max(logger.rows, key=lambda r: r["mean_return"]) if logger.rows else None
         summary[str(seed)] = {"steps": _steps(model), "best_eval": best and best["mean_return"],
                               "best_step": best and best["step"],
@@ -181,4 +217,21 @@ def load_curves(path=None):
     with open(path, newline="") as file:
         return [{**r, "seed": int(r["seed"]), "step": int(r["step"]),
                  "mean_return": float(r["mean_return"]), "seconds": float(r["seconds"])}
+                for r in csv.DictReader(file)]
+
+
+def load_diagnostics(path=None):
+    """The shipped DQN diagnostics (``dqn_diagnostics.csv``): a list of dicts of numbers
+    (loss and q_batch None before the first update)."""
+    path = Path(path) if path is not None else DATA / "dqn_diagnostics.csv"
+    if not path.exists():
+        raise UsageError(f"no DQN diagnostics at {path}: run `rlcourse train cartpole --algo "
+                         f"dqn --variant VARIANT --seeds 0 1 2 3 4 --out {path.parent}`")
+
+    def number(text):
+        return float(text) if text != "" else None
+
+    with open(path, newline="") as file:
+        return [{"variant": r["variant"], "seed": int(r["seed"]), "step": int(r["step"]),
+                 **{k: number(r[k]) for k in DIAGNOSTIC_COLUMNS[3:]}}
                 for r in csv.DictReader(file)]
