@@ -1,12 +1,12 @@
-"""The ``rlcourse`` command.
+"""rlcourse: the course's commands (set-up check, JupyterLab, exercises, grading, training).
 
     rlcourse doctor                       check the installation (exit 1 with a fix hint)
     rlcourse lab                          open the course in JupyterLab
     rlcourse exercises start              copy the exercises into my-work/ (never overwriting)
     rlcourse exercises build|check        write exercises/ from solutions/, or check it is current
     rlcourse grade PATH... [--json]       grade student notebooks
-    rlcourse bench NAME ...               run a named benchmark (see `rlcourse bench --help`)
-    rlcourse train NAME ...               run a training command (see `rlcourse train --help`)
+    rlcourse bench NAME ...               run a named benchmark (see rlcourse bench --help)
+    rlcourse train NAME ...               run a training command (see rlcourse train --help)
 
 Exit status: 0 on success, 1 when a check fails, 2 for usage errors.
 """
@@ -14,11 +14,9 @@ Exit status: 0 on success, 1 when a check fails, 2 for usage errors.
 import argparse
 import ast
 import importlib
+import importlib.util
 import json
-import os
 import pkgutil
-import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -72,17 +70,12 @@ def cmd_doctor(args):
 
 
 def cmd_lab(args):
-    root = course_root()
-    if shutil.which("jupyter") is None:
-        raise UsageError("JupyterLab is not installed: run `pip install -e \".[dev]\"` first")
-    if os.environ.get("CI") and not args.force:
-        print(f"CI is set: the course is installed; not starting JupyterLab in {root}. "
-              "Run `rlcourse lab` on your own machine to open the notebooks.")
-        return 0
-    command = ["jupyter", "lab", "--notebook-dir", str(root),
-               str((root / "notebooks" / "00_start_here.ipynb").relative_to(root))]
-    command += args.jupyter_args
-    return subprocess.call(command, cwd=root)
+    from rlcourse import lab
+
+    if importlib.util.find_spec("jupyterlab") is None:
+        raise UsageError("JupyterLab is not installed: run `python tools/setup.py` in the "
+                         "course folder (or `pip install -e \".[dev]\"`)")
+    return lab.run(args.jupyter_args, course_root())
 
 
 # --- exercises --------------------------------------------------------------------------------
@@ -187,11 +180,21 @@ def build_parser(argv=None):
     p.set_defaults(func=cmd_doctor)
 
     p = sub.add_parser("lab", help="open the course in JupyterLab",
-                       description="Start JupyterLab in the course folder on the first notebook. "
-                       "Under CI (CI set) it only reports that the course is installed.")
-    p.add_argument("--force", action="store_true", help="start JupyterLab even when CI is set")
-    p.add_argument("jupyter_args", nargs=argparse.REMAINDER,
-                   help="extra arguments passed to `jupyter lab`")
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       usage="rlcourse lab [JUPYTERLAB OPTIONS AND PATHS ...]",
+                       description="Start JupyterLab in the course folder on\n"
+                       "notebooks/00_start_here.ipynb (or the notebook you name) and print its link.\n\n"
+                       "Every option goes to JupyterLab unchanged, before or after a path\n"
+                       "(jupyter lab --help-all lists them); --allow-root is added when you are\n"
+                       "root, --no-browser when there is no display.\n\n"
+                       "The first time, the exercises are copied into my-work/ (git ignores it);\n"
+                       "a file of yours there is never overwritten. The course's own notebooks\n"
+                       "open read-only: they run, and File > Save Notebook As... keeps a copy.\n\n"
+                       "Under CI (CI set) it only reports that the course is installed.",
+                       epilog="examples:\n  rlcourse lab\n  rlcourse lab --port 8890 "
+                       "--no-browser\n  rlcourse lab my-work/01_bandits_exercise.ipynb")
+    p.add_argument("jupyter_args", nargs=argparse.REMAINDER, metavar="ARGS",
+                   help="options and paths for jupyter lab")
     p.set_defaults(func=cmd_lab)
 
     p = sub.add_parser("exercises", help="copy the exercises to my-work/; build or check them",
@@ -242,7 +245,12 @@ def _version():
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser(argv).parse_args(argv)
+    if argv[:1] == ["lab"] and not {"-h", "--help"} & set(argv[1:]):
+        # everything after `lab` belongs to JupyterLab: argparse would reject or reorder
+        # options it does not know (`rlcourse lab --port 8890 notebooks/x.ipynb`)
+        args = argparse.Namespace(command="lab", func=cmd_lab, jupyter_args=argv[1:])
+    else:
+        args = build_parser(argv).parse_args(argv)
     try:
         return args.func(args)
     except UsageError as error:

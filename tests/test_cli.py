@@ -52,3 +52,17 @@ def test_doctor_fails_with_a_hint_when_rendering_cannot_work():
 def test_lab_under_ci_reports_instead_of_blocking():
     result = run("lab", env=dict(os.environ, CI="true"))
     assert result.returncode == 0 and "not starting JupyterLab" in result.stdout
+
+
+def test_lab_accepts_jupyterlab_options_before_a_path():
+    """argparse must not see JupyterLab's options (it rejected --no-browser, --port 8890)."""
+    result = run("lab", "--no-browser", "--port", "8890", "--ip=0.0.0.0",
+                 "notebooks/00_start_here.ipynb", "--allow-root", env=dict(os.environ, CI="1"))
+    assert result.returncode == 0 and "not starting JupyterLab" in result.stdout, result.stderr
+
+
+def test_help_is_plain_text():
+    result = run("--help")
+    assert result.returncode == 0 and "`" not in result.stdout, result.stdout
+    lab_help = run("lab", "--help").stdout
+    assert "unchanged" in lab_help and "`" not in lab_help
