@@ -32,7 +32,9 @@ __all__ = [
     "greedy_action", "epsilon_greedy", "epsilon_greedy_probabilities", "greedy_policy",
     "td0_update", "q_learning_update", "sarsa_update", "expected_sarsa_update",
     "Episode", "run_episode", "mc_errors", "td_errors", "mc_prediction", "td0_prediction",
-    "ControlResult", "q_learning", "sarsa", "expected_sarsa",
+    "certainty_equivalence", "batch_mc_prediction", "batch_td0_prediction",
+    "importance_sampling_ratio", "off_policy_mc_prediction",
+    "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control",
     "ToyTextModel", "Evaluation", "evaluate", "evaluate_with_env", "greedy_path",
     "learning_curve", "run_many",
 ]
@@ -377,6 +379,203 @@ def td0_prediction(episodes: Sequence[Episode], n_states: int, alpha: float,
     return (V, np.array(values)) if history else V
 
 
+# --- batch updating (S&B section 6.3) ---------------------------------------------------------
+
+def _steps(episodes, gamma, with_returns=True):
+    """Every step of `episodes` as flat arrays: S_t, R_{t+1}, S_{t+1}, whether S_{t+1} is
+    terminal, and the return G_t (a truncated episode's returns stop at its last step)."""
+    states, rewards, nexts, ends, returns = [], [], [], [], []
+    for episode in episodes:
+        T = len(episode)
+        states.extend(episode.states[:-1])
+        nexts.extend(episode.states[1:])
+        rewards.extend(episode.rewards)
+        ends.extend([False] * (T - 1) + [bool(episode.terminated)] if T else [])
+        if with_returns:
+            returns.extend(_returns(list(episode.rewards), gamma))
+    return (np.asarray(states, dtype=int), np.asarray(rewards, dtype=float),
+            np.asarray(nexts, dtype=int), np.asarray(ends, dtype=bool),
+            np.asarray(returns, dtype=float))
+
+
+def certainty_equivalence(episodes: Sequence[Episode], n_states: int,
+                          gamma: float = 1.0) -> np.ndarray:
+    """The certainty-equivalence estimate of v_pi (S&B section 6.3, Example 6.4).
+
+    Build the maximum-likelihood model of the data, p(s'|s) = n(s -> s') / n(s) and
+    r(s) = the mean reward of the steps taken from s (a step into a terminal state goes
+    nowhere), and return that model's exact value, V = (I - gamma P)^-1 r. This is the
+    value batch TD(0) converges to. States never left in the data get 0.
+    """
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+    S, R, S2, end, _ = _steps(episodes, gamma, with_returns=False)
+    counts = np.bincount(S, minlength=n_states).astype(float)
+    P = np.zeros((n_states, n_states))
+    np.add.at(P, (S[~end], S2[~end]), 1.0)
+    r = np.bincount(S, weights=R, minlength=n_states)
+    seen = counts > 0
+    P[seen] /= counts[seen, None]
+    r[seen] /= counts[seen]
+    V = np.zeros(n_states)
+    live = np.flatnonzero(seen)
+    system = np.eye(live.size) - gamma * P[np.ix_(live, live)]
+    try:
+        V[live] = np.linalg.solve(system, r[live])
+    except np.linalg.LinAlgError:
+        raise ValueError("the model of these episodes has states that never reach a terminal "
+                         "state, so with gamma = 1 their values are not finite: use gamma < 1 "
+                         "or episodes that terminate") from None
+    return V
+
+
+def _batch(increments, n_states, visits, alpha, initial_value, V, theta, max_sweeps, name):
+    from rlcourse.dp import ConvergenceError
+
+    V = _initial_table((n_states,), initial_value, V, "V")
+    step = np.divide(1.0, visits, out=np.zeros(n_states), where=visits > 0) \
+        if alpha is None else np.full(n_states, float(alpha))
+    for sweep in range(1, max_sweeps + 1):
+        change = step * increments(V)
+        V += change
+        if np.abs(change).max(initial=0.0) < theta:
+            return V, sweep
+    raise ConvergenceError(f"{name} did not settle within {max_sweeps} sweeps of the batch "
+                           f"(last change {np.max(np.abs(change)):.3g}): use a smaller alpha "
+                           "(or alpha=None) or raise max_sweeps")
+
+
+def batch_mc_prediction(episodes: Sequence[Episode], n_states: int, gamma: float = 1.0,
+                        alpha: float | None = None, initial_value: float = 0.0, V=None,
+                        theta: float = 1e-10, max_sweeps: int = 100_000) -> np.ndarray:
+    """Batch constant-alpha Monte Carlo (S&B section 6.3, eq. 6.1 under batch updating).
+
+    With V held fixed, the increments alpha [G_t - V(S_t)] of every visit in all `episodes`
+    are summed, and V changes once, by that sum; the batch is presented again and again
+    until V stops changing (by less than `theta`). ``alpha=None`` scales each state's sum
+    by 1 / (its number of visits), the fastest choice; any small enough alpha converges to
+    the same V: the average of the returns observed after each state (every visit).
+    """
+    S, _, _, _, G = _steps(episodes, gamma)
+    visits = np.bincount(S, minlength=n_states).astype(float)
+    return_sums = np.bincount(S, weights=G, minlength=n_states)
+
+    def increments(V):   # sum over the visits of s of [G_t - V(s)]
+        return return_sums - visits * V
+
+    return _batch(increments, n_states, visits, alpha, initial_value, V, theta, max_sweeps,
+                  "batch MC")[0]
+
+
+def batch_td0_prediction(episodes: Sequence[Episode], n_states: int, gamma: float = 1.0,
+                         alpha: float | None = None, initial_value: float = 0.0, V=None,
+                         theta: float = 1e-10, max_sweeps: int = 100_000) -> np.ndarray:
+    """Batch TD(0) (S&B section 6.3, eq. 6.2 under batch updating, Example 6.4, Fig 6.2).
+
+    With V held fixed, the TD(0) increments alpha [R_{t+1} + gamma V(S_{t+1}) - V(S_t)] of
+    every step in all `episodes` are summed (V of a terminal state is 0), and V changes once,
+    by that sum; repeated until V changes by less than `theta`. ``alpha=None`` scales each
+    state's sum by 1 / (its number of visits). The limit does not depend on alpha: it is the
+    certainty-equivalence estimate (`certainty_equivalence`).
+    """
+    S, R, S2, end, _ = _steps(episodes, gamma, with_returns=False)
+    visits = np.bincount(S, minlength=n_states).astype(float)
+    reward_sums = np.bincount(S, weights=R, minlength=n_states)
+    moves = np.zeros((n_states, n_states))       # moves[s, s']: steps s -> s' (s' not terminal)
+    np.add.at(moves, (S[~end], S2[~end]), 1.0)
+
+    def increments(V):   # sum over the steps from s of [R + gamma V(S') - V(s)]
+        return reward_sums + gamma * (moves @ V) - visits * V
+
+    return _batch(increments, n_states, visits, alpha, initial_value, V, theta, max_sweeps,
+                  "batch TD(0)")[0]
+
+
+# --- off-policy prediction by importance sampling (S&B section 5.5) ----------------------------
+
+def _probability_table(policy, n_states, name):
+    table = np.asarray(policy, dtype=float)
+    if table.ndim != 2 or table.shape[0] != n_states:
+        raise ValueError(f"{name} must be a table of action probabilities (states, actions) "
+                         f"with {n_states} rows, got shape {table.shape}")
+    return table
+
+
+def importance_sampling_ratio(episode: Episode, target, behaviour, start: int = 0) -> float:
+    """rho_{t:T-1} = prod_{k=t}^{T-1} pi(A_k|S_k) / b(A_k|S_k) (S&B eq. 5.3), t = `start`.
+
+    `target` (pi) and `behaviour` (b) are (states, actions) probability tables; the episode
+    must have been generated by b (b(A_k|S_k) > 0 for every step).
+    """
+    if len(episode.actions) != len(episode):
+        raise ValueError("importance sampling needs the episode's actions: record them "
+                         "(run_episode does)")
+    ratio = 1.0
+    for s, a in zip(episode.states[start:-1], episode.actions[start:]):
+        if behaviour[s][a] <= 0:
+            raise ValueError(f"the behaviour policy gives action {a} in state {s} probability "
+                             "0, so it cannot have produced this episode")
+        ratio *= target[s][a] / behaviour[s][a]
+    return float(ratio)
+
+
+def off_policy_mc_prediction(episodes: Sequence[Episode], n_states: int, target, behaviour,
+                             gamma: float = 1.0, weighted: bool = False,
+                             first_visit: bool = True, history: bool = False):
+    """Off-policy Monte-Carlo prediction of v_pi from episodes of a behaviour policy b.
+
+    S&B 2nd ed., section 5.5: with rho_{t:T-1} = prod pi(A_k|S_k) / b(A_k|S_k) (eq. 5.3),
+    ordinary importance sampling (eq. 5.5) and weighted importance sampling (eq. 5.6),
+
+        ordinary:  V(s) = sum_{t in T(s)} rho_{t:T-1} G_t / |T(s)|
+        weighted:  V(s) = sum_{t in T(s)} rho_{t:T-1} G_t / sum_{t in T(s)} rho_{t:T-1}
+
+    computed incrementally backwards through each episode as in the box of section 5.6
+    ("Off-policy MC prediction", W <- W pi/b, C <- C + W, V <- V + W/C [G - V]), for V
+    instead of Q. T(s) holds the first visit of s in each episode (every visit with
+    ``first_visit=False``). Weighted IS with no weight yet for a state leaves it at 0.
+    Coverage is checked: b(a|s) > 0 wherever pi(a|s) > 0. Returns V, or ``(V, values)``
+    with ``history=True`` (``values[k]``: V after k episodes).
+    """
+    pi = _probability_table(target, n_states, "target")
+    b = _probability_table(behaviour, n_states, "behaviour")
+    if pi.shape != b.shape:
+        raise ValueError(f"target and behaviour tables differ in shape: {pi.shape}, {b.shape}")
+    uncovered = np.argwhere((pi > 0) & (b <= 0))
+    if len(uncovered):
+        s, a = uncovered[0]
+        raise ValueError(f"the behaviour policy never takes action {a} in state {s}, which the "
+                         "target policy takes: importance sampling needs coverage "
+                         "(b(a|s) > 0 wherever pi(a|s) > 0, S&B section 5.5)")
+    V, weight = np.zeros(n_states), np.zeros(n_states)   # weight: C(s), or |T(s)|
+    values = [V.copy()] if history else None
+    for episode in episodes:
+        if len(episode.actions) != len(episode):
+            raise ValueError("importance sampling needs the episodes' actions: record them "
+                             "(run_episode does)")
+        states, actions, rewards = episode.states, episode.actions, episode.rewards
+        first = {}
+        for t, s in enumerate(states[:-1]):
+            first.setdefault(s, t)
+        G, W = 0.0, 1.0
+        for t in range(len(rewards) - 1, -1, -1):
+            s, a = states[t], actions[t]
+            G = gamma * G + rewards[t]
+            W *= pi[s, a] / b[s, a]
+            if first_visit and first[s] != t:
+                continue
+            if weighted:
+                if W > 0:
+                    weight[s] += W
+                    V[s] += W / weight[s] * (G - V[s])
+            else:
+                weight[s] += 1
+                V[s] += (W * G - V[s]) / weight[s]
+        if history:
+            values.append(V.copy())
+    return (V, np.array(values)) if history else V
+
+
 # --- control ----------------------------------------------------------------------------------
 
 @dataclass
@@ -522,6 +721,55 @@ def expected_sarsa(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=
     """
     return _control(env, n_episodes, alpha, gamma, epsilon, seed, Q, initial_value, max_steps,
                     callback, _expected_sarsa_episode)
+
+
+def mc_control(env, n_episodes: int, epsilon=0.1, gamma: float = 1.0, seed: int = 0,
+               first_visit: bool = True, Q=None, initial_value: float = 0.0,
+               max_steps: int | None = None, callback=None) -> ControlResult:
+    """On-policy Monte-Carlo control for epsilon-soft policies.
+
+    S&B 2nd ed., section 5.4, box "On-policy first-visit MC control (for epsilon-soft
+    policies), estimates pi = pi_*": generate an episode with the epsilon-greedy policy of Q;
+    then, with G <- 0 and t = T-1, ..., 0: G <- gamma G + R_{t+1} and, unless (S_t, A_t)
+    occurs earlier in the episode (every occurrence with ``first_visit=False``),
+
+        N(S_t, A_t) <- N(S_t, A_t) + 1,   Q(S_t, A_t) <- Q(S_t, A_t) + [G - Q(S_t, A_t)] / N
+
+    (the average of Returns(S_t, A_t), kept incrementally). The next episode acts
+    epsilon-greedily on the new Q. `epsilon` is a number or a schedule of the episode index
+    (a GLIE schedule such as `harmonic_schedule` makes the policy greedy in the limit). A
+    truncated episode's returns stop at its last step (MC does not bootstrap). Arguments and
+    result otherwise as `q_learning`.
+    """
+    _check_control_arguments(n_episodes, gamma)
+    n_states, n_actions = _spaces(env)
+    Q = _initial_table((n_states, n_actions), initial_value, Q, "Q")
+    counts = np.zeros((n_states, n_actions))
+    epsilon_of = _schedule(epsilon, "epsilon")
+    rng = np.random.default_rng(seed)
+    returns, lengths = np.zeros(n_episodes), np.zeros(n_episodes, dtype=int)
+    ended = np.zeros(n_episodes, dtype=bool)
+    for episode in range(n_episodes):
+        eps = epsilon_of(episode)
+        trajectory = run_episode(env, lambda s, r: epsilon_greedy(Q[s], eps, r), rng,
+                                 seed=seed if episode == 0 else None, max_steps=max_steps)
+        pairs = list(zip(trajectory.states[:-1], trajectory.actions))
+        first = {}
+        for t, pair in enumerate(pairs):
+            first.setdefault(pair, t)
+        G = 0.0
+        for t in range(len(pairs) - 1, -1, -1):
+            G = gamma * G + trajectory.rewards[t]
+            if first_visit and first[pairs[t]] != t:
+                continue
+            s, a = pairs[t]
+            counts[s, a] += 1
+            Q[s, a] += (G - Q[s, a]) / counts[s, a]
+        returns[episode], lengths[episode] = trajectory.total_reward, len(trajectory)
+        ended[episode] = trajectory.terminated
+        if callback is not None:
+            callback(episode, Q)
+    return ControlResult(Q, returns, lengths, ended)
 
 
 # --- the toy-text model: fast stepping and vectorised evaluation --------------------------------

@@ -144,6 +144,124 @@ def test_td0_and_mc_prediction_of_the_random_walk():
     np.testing.assert_allclose(V_mc[1:6], true, atol=0.03)
 
 
+# --- batch updating, certainty equivalence (S&B section 6.3) ---------------------------------
+
+def you_are_the_predictor():
+    """S&B Example 6.4: A,0,B,0 once; B,1 six times; B,0 once (state 2 is terminal)."""
+    A, B, END = 0, 1, 2
+    return ([tb.Episode([A, B, END], [0.0, 0.0])] + [tb.Episode([B, END], [1.0])] * 6
+            + [tb.Episode([B, END], [0.0])])
+
+
+def test_batch_mc_and_batch_td_on_you_are_the_predictor():
+    episodes = you_are_the_predictor()
+    mc = tb.batch_mc_prediction(episodes, 3)
+    td = tb.batch_td0_prediction(episodes, 3)
+    np.testing.assert_allclose(mc, [0.0, 0.75, 0.0], atol=1e-9)      # S&B: V(A) = 0 by MC
+    np.testing.assert_allclose(td, [0.75, 0.75, 0.0], atol=1e-9)     # S&B: V(A) = 3/4 by TD
+    np.testing.assert_allclose(td, tb.certainty_equivalence(episodes, 3), atol=1e-9)
+    # a small constant alpha reaches the same limits, only more slowly
+    np.testing.assert_allclose(tb.batch_td0_prediction(episodes, 3, alpha=0.01, theta=1e-12),
+                               td, atol=1e-7)
+    np.testing.assert_allclose(tb.batch_mc_prediction(episodes, 3, alpha=0.01, theta=1e-12),
+                               mc, atol=1e-7)
+
+
+def test_batch_td_is_certainty_equivalence_and_batch_mc_the_mean_return_on_the_walk():
+    env, policy = random_walk()
+    env = tb.ToyTextModel(env)
+    rng = np.random.default_rng(3)
+    episodes = [tb.run_episode(env, policy, rng, seed=3 if i == 0 else None) for i in range(30)]
+    td = tb.batch_td0_prediction(episodes, 7, initial_value=0.5, theta=1e-13)
+    np.testing.assert_allclose(td[1:6], tb.certainty_equivalence(episodes, 7)[1:6], atol=1e-9)
+    assert td[0] == td[6] == 0.5        # terminal states are never updated
+    mc = tb.batch_mc_prediction(episodes, 7)
+    every_visit = tb.mc_prediction(episodes, 7, first_visit=False)   # sample averages
+    np.testing.assert_allclose(mc, every_visit, atol=1e-12)
+
+
+def test_batch_prediction_that_cannot_settle_says_how_to_fix_it():
+    from rlcourse.dp import ConvergenceError
+
+    with pytest.raises(ConvergenceError, match="smaller alpha"):
+        tb.batch_td0_prediction(you_are_the_predictor(), 3, alpha=1.0, max_sweeps=50)
+
+
+# --- off-policy prediction by importance sampling (S&B section 5.5) ----------------------------
+
+def test_importance_sampling_ratio_of_one_episode():
+    target = np.array([[0.9, 0.1], [0.5, 0.5], [1.0, 0.0]])
+    behaviour = np.full((3, 2), 0.5)
+    episode = tb.Episode(states=[0, 1, 0, 2], rewards=[0.0, 0.0, 1.0], actions=[0, 1, 1])
+    assert tb.importance_sampling_ratio(episode, target, behaviour) == pytest.approx(
+        (0.9 / 0.5) * (0.5 / 0.5) * (0.1 / 0.5))
+    assert tb.importance_sampling_ratio(episode, target, behaviour, start=2) == pytest.approx(0.2)
+    with pytest.raises(ValueError, match="actions"):
+        tb.importance_sampling_ratio(tb.Episode([0, 2], [1.0]), target, behaviour)
+
+
+def test_ordinary_and_weighted_importance_sampling_by_hand():
+    # two episodes from b, one state 0 then terminal 1; pi(0|0) = 1, b(.|0) = 1/2
+    target, behaviour = np.array([[1.0, 0.0], [1.0, 0.0]]), np.full((2, 2), 0.5)
+    episodes = [tb.Episode([0, 1], [2.0], [0]), tb.Episode([0, 1], [5.0], [1])]
+    ordinary = tb.off_policy_mc_prediction(episodes, 2, target, behaviour)
+    weighted = tb.off_policy_mc_prediction(episodes, 2, target, behaviour, weighted=True)
+    assert ordinary[0] == pytest.approx((2 * 2.0 + 0 * 5.0) / 2)       # eq. 5.5
+    assert weighted[0] == pytest.approx((2 * 2.0 + 0 * 5.0) / (2 + 0))  # eq. 5.6
+
+
+def test_importance_sampling_estimates_the_target_policy_on_the_walk():
+    from rlcourse import dp, mdp
+
+    env, behaviour = random_walk()
+    target = np.zeros((7, 4))
+    target[:, 0], target[:, 2] = 0.3, 0.7                # right more often than b
+    true = dp.exact_policy_evaluation(mdp.from_gymnasium(env), target, 1.0).V
+    model, rng = tb.ToyTextModel(env), np.random.default_rng(4)
+    episodes = [tb.run_episode(model, behaviour, rng, seed=4 if i == 0 else None)
+                for i in range(2000)]
+    for weighted, tolerance in ((False, 0.1), (True, 0.04)):
+        V = tb.off_policy_mc_prediction(episodes, 7, target, behaviour, weighted=weighted)
+        np.testing.assert_allclose(V[1:6], true[1:6], atol=tolerance)
+
+
+def test_importance_sampling_needs_coverage():
+    target, behaviour = np.array([[0.5, 0.5]]), np.array([[1.0, 0.0]])
+    with pytest.raises(ValueError, match="coverage"):
+        tb.off_policy_mc_prediction([], 1, target, behaviour)
+
+
+# --- Monte-Carlo control (S&B section 5.4) ------------------------------------------------------
+
+def test_mc_control_finds_the_optimal_policy_of_a_slippery_3x3_world():
+    from rlcourse import dp
+    from rlcourse.envs.gridworld import sheet_3x3
+
+    env = sheet_3x3(slip=0.2)
+    model = env.to_mdp()
+    result = tb.mc_control(env, 3000, epsilon=0.2, gamma=0.9, seed=0)
+    optimal = dp.value_iteration(model, 0.9, theta=1e-12)
+    states = np.arange(model.n_states)
+    live = ~model.terminal
+    assert np.all(np.isclose(optimal.Q[states, result.policy], optimal.V)[live])
+    # it learns the values of the epsilon-soft policy it follows, not q*
+    soft = np.array([tb.epsilon_greedy_probabilities(q, 0.2) for q in result.Q])
+    q_soft = dp.exact_policy_evaluation(model, soft, 0.9).Q
+    start = int(np.flatnonzero(model.initial)[0])
+    best = result.policy[start]
+    assert abs(result.Q[start, best] - q_soft[start, best]) < 0.1
+    assert result.Q[start, best] < optimal.V[start] - 0.5
+
+
+def test_mc_control_is_reproducible_and_checks_its_arguments():
+    env = gym.make("FrozenLake-v1", is_slippery=False)
+    one = tb.mc_control(env, 50, epsilon=0.3, gamma=0.9, seed=2)
+    two = tb.mc_control(env, 50, epsilon=0.3, gamma=0.9, seed=2)
+    np.testing.assert_array_equal(one.Q, two.Q)
+    with pytest.raises(ValueError, match="gamma"):
+        tb.mc_control(env, 5, gamma=1.5)
+
+
 # --- the toy-text model and evaluation --------------------------------------------------------
 
 @pytest.mark.parametrize("make", [
