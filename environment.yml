@@ -1,6 +1,8 @@
-# Conda users: `conda env create -f environment.yml && conda activate rlcourse && rlcourse lab`.
-# The pip section must list exactly the dependencies of pyproject.toml (and its dev extra);
-# tests/test_packaging.py checks that the two agree.
+# Conda users: `conda env create -f environment.yml && conda activate rlcourse && rlcourse lab`
+# (or, in any environment, `python tools/setup.py`).
+# The pip section must list exactly the dependencies of pyproject.toml (and its dev extra),
+# installed with constraints.txt (the exact versions CI tested), and python must be the
+# version CI tested; tests/test_packaging.py checks all three.
 name: rlcourse
 channels:
   - conda-forge
@@ -22,4 +24,6 @@ dependencies:
       - pytest>=8.0
       - nbval>=0.11
       - pytest-xdist>=3.5
+      - playwright>=1.40
+      - -c constraints.txt
       - -e .

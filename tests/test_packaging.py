@@ -2,9 +2,14 @@
 
 import json
 import re
+import sys
+from importlib import metadata
 from pathlib import Path
 
 import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
+from packaging.version import Version
 
 try:
     import tomllib  # Python 3.11+
@@ -35,7 +40,69 @@ def test_environment_yml_lists_exactly_the_pyproject_dependencies():
     wanted = project["dependencies"] + project["optional-dependencies"]["dev"]
     listed = pip_section((ROOT / "environment.yml").read_text())
     assert "-e ." in listed, "environment.yml must install the course package itself"
-    assert sorted(x for x in listed if x != "-e .") == sorted(wanted)
+    assert "-c constraints.txt" in listed, "environment.yml must install CI's versions"
+    assert sorted(x for x in listed if x not in ("-e .", "-c constraints.txt")) == sorted(wanted)
+
+
+# --- constraints.txt: the exact versions CI tested -------------------------------------------
+
+def constraints():
+    text = (ROOT / "constraints.txt").read_text()
+    pins = {}
+    for line in text.splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[canonicalize_name(name)] = version
+    python = re.search(r"^# python (\d+\.\d+)$", text, re.M)
+    return pins, python and python.group(1)
+
+
+def project_requirements():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    return [Requirement(r) for r in project["dependencies"] + project["optional-dependencies"]["dev"]]
+
+
+def test_constraints_pin_every_dependency_within_pyproject_ranges():
+    pins, _ = constraints()
+    for requirement in project_requirements():
+        if requirement.marker is not None and not requirement.marker.evaluate():
+            continue
+        name = canonicalize_name(requirement.name)
+        assert name in pins, f"constraints.txt does not pin {name}: python tools/setup.py --write-constraints"
+        assert requirement.specifier.contains(pins[name], prereleases=True), \
+            f"constraints.txt pins {name}=={pins[name]}, outside pyproject.toml's {requirement}"
+
+
+def test_constraints_are_recorded_for_the_python_of_environment_yml():
+    _, python = constraints()
+    conda_python = re.search(r"^\s*- python=(\d+\.\d+)\s*$", (ROOT / "environment.yml").read_text(), re.M)
+    assert python and conda_python and python == conda_python.group(1)
+
+
+def test_constraints_pin_exact_public_versions():
+    pins, _ = constraints()
+    assert "rlcourse" not in pins and len(pins) > 50  # the whole tree, not only the direct deps
+    for name, version in pins.items():
+        assert str(Version(version)) == version and Version(version).local is None, (name, version)
+
+
+def test_installed_versions_are_the_recorded_ones():
+    """What CI tested is what constraints.txt says (the set-up installs with it)."""
+    pins, python = constraints()
+    if f"{sys.version_info[0]}.{sys.version_info[1]}" != python:
+        pytest.skip(f"constraints.txt records Python {python}'s versions; this is Python "
+                    f"{sys.version_info[0]}.{sys.version_info[1]}")
+    differ = []
+    for name, version in pins.items():
+        try:
+            installed = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue  # a package of another platform, or pulled in only elsewhere
+        if Version(installed).public != version:
+            differ.append(f"{name} {installed} (recorded {version})")
+    assert not differ, ("installed versions differ from constraints.txt: run "
+                        "`python tools/setup.py`, or record new ones with "
+                        "`python tools/setup.py --write-constraints`: " + ", ".join(differ))
 
 
 def test_mujoco_is_pinned_below_3_12():
@@ -49,9 +116,10 @@ def test_readme_quick_start_is_two_commands_and_ci_runs_them():
     block = readme.split("## Quick start", 1)[1].split("```", 2)[1]
     commands = [line for line in block.splitlines()[1:] if line.strip() and not line.startswith("#")]
     assert len(commands) == 2, commands
-    ci = (ROOT / ".ci" / "run").read_text()
-    setup, test = commands
-    assert setup.split("&&")[0].strip() in ci and test.strip() in ci
+    ci_lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    for command in commands:
+        assert command.strip() in ci_lines, f".ci/run must run the README's {command!r}"
+    assert commands[0] == "python tools/setup.py" and (ROOT / "tools" / "setup.py").is_file()
 
 
 def test_notebooks_are_small():
@@ -72,3 +140,66 @@ def test_notebook_has_kernel_metadata(path):
 
 def test_there_are_notebooks_to_check():
     assert {p.parent.name for p in NOTEBOOKS} == {"notebooks", "solutions", "exercises"}
+
+
+# --- tools/setup.py, the README's first command ----------------------------------------------
+
+@pytest.fixture
+def setup_script(monkeypatch):
+    """tools/setup.py as a module, with pip replaced by a recorder (nothing is installed)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("course_setup", ROOT / "tools" / "setup.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.calls = []
+
+    def pip(*args):
+        constraints = [Path(a).read_text() for a in args if a.endswith("constraints.txt")]
+        module.calls.append((args, constraints))
+        return module.pip_status.pop(0) if getattr(module, "pip_status", None) else 0
+
+    monkeypatch.setattr(module, "pip", pip)
+    monkeypatch.setattr(module, "say", lambda text="": None)
+    return module
+
+
+def test_setup_installs_the_cpu_torch_on_linux_without_nvidia(setup_script, monkeypatch):
+    monkeypatch.setattr(setup_script, "installed_version", lambda name: None)
+    monkeypatch.setattr(setup_script, "has_nvidia_driver", lambda: False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    setup_script.install_torch("2.13.0")
+    [(args, _)] = setup_script.calls
+    assert args == ("torch==2.13.0", "--index-url", "https://download.pytorch.org/whl/cpu")
+
+
+def test_setup_uses_the_default_index_where_a_gpu_can_use_cuda(setup_script, monkeypatch):
+    monkeypatch.setattr(setup_script, "installed_version", lambda name: None)
+    monkeypatch.setattr(setup_script, "has_nvidia_driver", lambda: True)
+    monkeypatch.setattr(sys, "platform", "linux")
+    setup_script.install_torch("2.13.0")
+    assert setup_script.calls[0][0] == ("torch==2.13.0",)
+
+
+def test_setup_keeps_an_installed_torch_and_pins_the_course_to_it(setup_script, monkeypatch):
+    monkeypatch.setattr(setup_script, "installed_version",
+                        lambda name: "2.5.1+cu121" if name == "torch" else None)
+    line = setup_script.install_torch("2.13.0")
+    assert line == "torch==2.5.1+cu121" and setup_script.calls == []
+    setup_script.install_course(line)
+    [(args, [constraints])] = setup_script.calls
+    assert args[:2] == ("-e", ".[dev]")
+    assert "torch==2.5.1+cu121" in constraints.splitlines()  # never replaced by 2.13.0
+    assert "torch==2.13.0" not in constraints and "numpy==" in constraints
+
+
+def test_setup_falls_back_to_the_ranges_when_the_pins_do_not_install(setup_script):
+    setup_script.pip_status = [1, 0]
+    setup_script.install_course("torch==2.13.0")
+    (first, _), (second, constraints) = setup_script.calls
+    assert "-c" in first and second == ("-e", ".[dev]", "torch==2.13.0") and constraints == []
+
+
+def test_setup_reads_the_recorded_torch(setup_script):
+    assert setup_script.pins()["torch"] == constraints()[0]["torch"]
+    assert setup_script.recorded_python() == constraints()[1]
