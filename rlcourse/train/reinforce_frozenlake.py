@@ -1,14 +1,14 @@
-"""REINFORCE on FrozenLake 4x4, not slippery (seed 000): learning rates and return variants.
+"""REINFORCE on FrozenLake 4x4, not slippery (the student's conversation): learning rates and return variants.
 
     rlcourse train reinforce-frozenlake --out rlcourse/data/reinforce/frozenlake.json
 
-Seed 000's algorithm is REINFORCE with the *total* episode return as every step's weight,
+The conversation's algorithm is REINFORCE with the *total* episode return as every step's weight,
 no discount, a linear softmax policy on the one-hot state, Adam, one update per episode and
 500 episodes: ``REINFORCE(env, returns="total", gamma=1.0, hidden_sizes=())``. This command
 trains it for each learning rate in ``--lrs`` and each seed, and then the variants in
 `VARIANTS` at learning rate 0.01, and records for every run:
 
-* ``greedy``: 1 if the greedy policy (seed 000's ``test_policy`` takes the argmax) reaches
+* ``greedy``: 1 if the greedy policy (the conversation's ``test_policy`` takes the argmax) reaches
   the goal, else 0 (the lake is deterministic, so one episode decides);
 * ``greedy_loop_state``: the state where the greedy walk loops until the step limit (a
   "stuck" policy), or null if it ends in the goal or a hole;
@@ -28,12 +28,12 @@ from rlcourse.errors import UsageError
 from rlcourse.train._results import write_json
 
 NAME = "reinforce-frozenlake"
-HELP = "FrozenLake (not slippery): seed 000's REINFORCE by learning rate, and its variants"
+HELP = "FrozenLake (not slippery): the conversation's REINFORCE by learning rate, and its variants"
 
 SEED_ALGORITHM = dict(returns="total", gamma=1.0, hidden_sizes=(), normalize=False,
                       baseline=False, batch_episodes=1, optimizer="adam")
 VARIANTS = {
-    "total return (seed 000)": dict(SEED_ALGORITHM),
+    "total return (the conversation's)": dict(SEED_ALGORITHM),
     "reward-to-go, gamma 0.9": {**SEED_ALGORITHM, "returns": "reward_to_go", "gamma": 0.9},
     "reward-to-go, gamma 0.9, baseline": {**SEED_ALGORITHM, "returns": "reward_to_go",
                                           "gamma": 0.9, "baseline": True, "baseline_lr": 0.1},
@@ -76,7 +76,7 @@ def add_arguments(parser):
     parser.add_argument("--lrs", type=float, nargs="+",
                         default=[0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0])
     parser.add_argument("--variant-lr", type=float, default=0.01,
-                        help="learning rate of the variant comparison (0.01, seed 000's)")
+                        help="learning rate of the variant comparison (0.01, the conversation's)")
     parser.add_argument("--seeds", type=int, default=12, help="seeds 0..N-1 per setting (12)")
     parser.add_argument("--episodes", type=int, default=500, help="episodes per run (500)")
     parser.add_argument("--out", default="rlcourse/data/reinforce/frozenlake.json")
