@@ -207,11 +207,15 @@ def test_sandbox_protects_other_files(tmp_path):
 
 def test_without_sandbox_every_report_says_so_and_others_are_still_graded(tmp_path):
     other = notebook(tmp_path, "bob_00_start_here.ipynb", RUN_EPISODE)
+    third = notebook(tmp_path, "carol_00_start_here.ipynb", RUN_EPISODE)
     hostile = notebook(tmp_path, "eve_00_start_here.ipynb",
                        f"import os\nos.remove({str(other)!r})\n" + RUN_EPISODE)
-    reports = grade_many([hostile, other], timeout=60, sandbox=False)
+    reports = grade_many([hostile, other, third], timeout=60, sandbox=False)
     assert all(not r["sandboxed"] and "not sandboxed" in r["sandbox_note"] for r in reports)
-    assert reports[1]["score"] == reports[1]["max_score"]  # read before the hostile one ran
+    # unsandboxed, a notebook can delete what the grader's user can (why --no-sandbox is
+    # opt-in): the deleted one is reported, not lost silently, and the batch goes on
+    assert "cannot read the file" in reports[1]["error"]
+    assert reports[2]["score"] == reports[2]["max_score"]
 
 
 # --- feedback in the notebook ----------------------------------------------------------------

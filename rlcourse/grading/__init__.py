@@ -5,14 +5,20 @@ In a notebook::
     from rlcourse.grading import check
     check("01.epsilon_greedy", epsilon_greedy)
 
-runs the problem's visible checks and prints what passed, or raises `CheckFailed` with what
-is wrong and a hint. ``rlcourse grade`` runs the visible and the hidden checks.
+runs the problem's visible checks here, in the notebook, and prints what passed, or raises
+`CheckFailed` with what is wrong and a hint. ``rlcourse grade`` runs the visible and the
+hidden checks in the grader's own process, calling the student's functions in a sandboxed
+student process (see DEVELOPING.md, "Grading").
+
+Importing this module in IPython also installs a hook: a cell that fails because an
+unfinished blank still raises NotImplementedError says which blank to finish first.
 """
 
 import importlib
+import os
 import pkgutil
 
-from rlcourse.grading.core import CheckFailed, Exercise, expect, expect_close
+from rlcourse.grading.core import CheckFailed, Exercise, expect, expect_close, library_use
 
 __all__ = ["check", "exercises", "find_problem", "CheckFailed", "Exercise", "expect",
            "expect_close"]
@@ -42,7 +48,17 @@ def find_problem(problem: str) -> Exercise:
 
 def check(problem: str, obj) -> None:
     """Run the visible checks of `problem` on `obj` and report in the student's terms."""
+    if os.environ.get("RLCOURSE_GRADING") == "1":  # the grader runs the checks itself
+        print(f"{problem}: checked by the grader")
+        return
     exercise = find_problem(problem)
+    use = library_use(obj, exercise.library.get(problem, []))
+    if use is not None:
+        how, name = use
+        verb = "is" if how == "is" else "calls"
+        raise CheckFailed(f"{problem}: your `{problem.split('.', 1)[1]}` {verb} the course "
+                          f"library's own {name}. Handing in the library's implementation "
+                          "earns no points: write it yourself")
     checks = exercise.checks_of(problem, hidden=False)
     failures = []
     for item in checks:
@@ -53,3 +69,28 @@ def check(problem: str, obj) -> None:
         raise CheckFailed(f"{problem}: {len(failures)} of {len(checks)} checks failed\n"
                           + "\n".join(failures))
     print(f"{problem}: all {len(checks)} checks passed")
+
+
+def _install_notebook_hook():
+    """In IPython: a NotImplementedError from an unfinished blank names the blank."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    shell = get_ipython()
+    if shell is None or getattr(shell, "_rlcourse_hook", False):
+        return
+    from rlcourse.grading.core import unfinished_blank_message
+
+    def handler(self, etype, value, tb, tb_offset=None):
+        message = unfinished_blank_message(value, tb)
+        if message is None:
+            return self.showtraceback((etype, value, tb), tb_offset=tb_offset)
+        print(f"\x1b[31m{message}\x1b[0m")
+        return [message]
+
+    shell.set_custom_exc((NotImplementedError,), handler)
+    shell._rlcourse_hook = True
+
+
+_install_notebook_hook()

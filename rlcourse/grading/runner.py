@@ -1,71 +1,71 @@
-"""``rlcourse grade``: run student notebooks in a sandbox and mark them.
+"""``rlcourse grade``: run student notebooks in a sandbox and mark them in this process.
 
-Each notebook is read (all of them before any runs, so a hostile one cannot delete the
-others), checked to be a notebook, matched to its exercise (``metadata.rlcourse.exercise``
-written by ``rlcourse exercises build``, else the ``NN_name`` in its file name), and run by
-`rlcourse.grading.harness` in its own process:
+For each submission, when its turn comes (never all at once in memory):
 
-- in a new empty directory, with a time limit (``timeout``), a memory limit (``memory_mb``,
-  as the address-space limit), and at most 64 MB per written file (so huge output fails a
-  write instead of filling the disk);
-- under bubblewrap when it is installed: the whole file system read-only except that
-  directory, no network, its own process and IPC namespaces. (The course, its Python and
-  the submissions may live anywhere, ``/tmp`` included, so nothing is hidden, only
-  write-protected.) Without bubblewrap the
-  notebook still runs and is graded, and every report says that it was not sandboxed.
+1. read and validate the notebook, find its exercise (``metadata.rlcourse.exercise``
+   written by ``rlcourse exercises build``, else the ``NN_name`` in its file name);
+2. read its source here (`rlcourse.grading.analysis`): declared library equivalents, and
+   tampering with the grading;
+3. start a student process in the sandbox (`rlcourse.grading.sandbox`) and have it run the
+   code cells one by one (`rlcourse.grading.student`);
+4. run every check, visible and hidden, HERE, with the student's object replaced by a
+   proxy: calling it runs the student's code in the student process on the arguments the
+   check chose (`rlcourse.grading.rpc`, `rlcourse.grading.wire`). Verdicts and points
+   are decided only in this process, which the submission never ran in.
 
-The marks come from the checks in `rlcourse.grading.checks` as defined in this process:
-the harness only reports which checks passed, and points are counted here.
+`grade_many` grades a batch, in parallel with ``jobs`` > 1 (one worker process per job,
+forked from this one after the checks are imported, each with its own sandbox uid), and
+hands each report to ``on_report`` as soon as it is known.
 """
 
 import json
+import multiprocessing
 import os
 import re
-import resource
-import secrets
-import shutil
 import signal
-import subprocess
-import sys
-import tempfile
-from functools import lru_cache
+import time
 from pathlib import Path
 
 import nbformat
 
+from rlcourse.grading import analysis, sandbox
 from rlcourse.grading import exercises as known_exercises
+from rlcourse.grading.core import clean_message
+from rlcourse.grading.rpc import PeerDied, PeerTimeout, StudentError
 
-OUTPUT_LIMIT = 64 * 2**20
 EXPECTED_FAILURES = ("NotImplementedError", "CheckFailed", "NotImplementedYet")
+ENOSPC, EDQUOT, EFBIG, EAGAIN = 28, 122, 27, 11
 
 
-@lru_cache(maxsize=1)
+class SandboxUnavailable(RuntimeError):
+    """No working sandbox, and the instructor did not pass --no-sandbox."""
+
+
 def sandbox_status():
-    """``(available, reason)``: can bubblewrap start a sandbox on this machine?"""
-    bwrap = shutil.which("bwrap")
-    if bwrap is None:
-        return False, ("bubblewrap is not installed (Debian/Ubuntu: apt-get install bubblewrap), "
-                       "so the notebook could read and write anything this user can")
-    probe = subprocess.run([bwrap, "--ro-bind", "/", "/", "--dev", "/dev", "--unshare-net",
-                            "true"], capture_output=True, text=True, timeout=30)
-    if probe.returncode != 0:
-        return False, f"bubblewrap cannot start a sandbox here: {probe.stderr.strip()[:200]}"
-    return True, "bubblewrap: read-only file system, no network"
+    """``(available, reason)``: can notebooks run in the sandbox on this machine?"""
+    return sandbox.available()
+
+
+def display_path(path) -> str:
+    """The path as text; bytes that are not UTF-8 are written as ``\\xNN``."""
+    return os.fsencode(str(path)).decode("utf-8", "backslashreplace")
 
 
 def load_submission(path: Path):
     """``(notebook, error)``: the parsed notebook, or why it cannot be graded."""
     try:
-        raw = path.read_bytes()
+        raw = Path(path).read_bytes()
     except OSError as error:
         return None, f"cannot read the file: {error.strerror}"
     try:
-        data = json.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
+        data = json.loads(text)
     except UnicodeDecodeError:
         return None, "not a notebook: the file is not UTF-8 text"
     except json.JSONDecodeError as error:
         return None, (f"not a notebook: the file is not valid JSON (line {error.lineno}, "
                       f"column {error.colno}: {error.msg}); was it saved from Jupyter?")
+    del raw
     if not isinstance(data, dict) or "cells" not in data and "worksheets" not in data:
         return None, "not a notebook: the JSON has no cells"
     version = data.get("nbformat")
@@ -73,7 +73,9 @@ def load_submission(path: Path):
         return None, (f"unsupported notebook format (nbformat {version!r}); open it in "
                       "JupyterLab and save it again, which writes nbformat 4")
     try:
-        notebook = nbformat.reads(raw.decode("utf-8"), as_version=4)
+        from nbformat.v4.rwbase import rejoin_lines, strip_transient
+
+        notebook = strip_transient(rejoin_lines(nbformat.from_dict(data)))
         nbformat.validate(notebook)
     except Exception as error:  # nbformat raises several types for malformed notebooks
         message = str(error).splitlines()[0][:200]
@@ -87,7 +89,7 @@ def identify_exercise(notebook, path: Path):
     meta = notebook.metadata.get("rlcourse", {})
     if isinstance(meta, dict) and meta.get("exercise") in known:
         return meta["exercise"]
-    stem = path.stem.lower()
+    stem = display_path(Path(path).stem).lower()
     matches = [exercise_id for exercise_id in known if exercise_id in stem]
     if matches:
         return max(matches, key=len)
@@ -96,164 +98,334 @@ def identify_exercise(notebook, path: Path):
     return by_number[0] if len(by_number) == 1 else None
 
 
-def _limits(timeout, memory_mb):
-    def apply():
-        resource.setrlimit(resource.RLIMIT_AS, (memory_mb * 2**20, memory_mb * 2**20))
-        resource.setrlimit(resource.RLIMIT_FSIZE, (OUTPUT_LIMIT, OUTPUT_LIMIT))
-        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
-        cpu = int(timeout) + 5
-        resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 5))
+# --- one notebook ----------------------------------------------------------------------------
 
-    return apply
+def new_report(path, sandboxed, note):
+    return {"path": display_path(path), "exercise": None, "score": 0, "max_score": 0,
+            "error": None, "checks": [], "answers": {}, "warnings": [],
+            "sandboxed": sandboxed, "sandbox_note": note, "seconds": 0.0,
+            "cell_seconds": 0.0}
 
 
-def _command(work: Path, sandbox: bool):
-    python = [sys.executable, "-u", "-m", "rlcourse.grading.harness"]
-    if not sandbox:
-        return python
-    return ["bwrap", "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc",
-            "--bind", str(work), str(work), "--chdir", str(work),
-            "--unshare-net", "--unshare-pid", "--unshare-ipc", "--unshare-uts",
-            "--die-with-parent", "--new-session", *python]
-
-
-def _environment(work: Path):
-    library = str(Path(__file__).resolve().parents[2])
-    env = {
-        "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
-        "HOME": str(work),
-        "TMPDIR": str(work),
-        "MPLBACKEND": "Agg",
-        "MPLCONFIGDIR": str(work / ".matplotlib"),
-        "PYTHONPATH": library,
-        "PYTHONDONTWRITEBYTECODE": "1",
-        "RLCOURSE_NO_PROGRESS": "1",
-        "OMP_NUM_THREADS": "1",
-        "MKL_NUM_THREADS": "1",
-        "OPENBLAS_NUM_THREADS": "1",
-        "LANG": "C.UTF-8",
-    }
-    for name in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE"):
-        if name in os.environ:
-            env[name] = os.environ[name]
-    return env
-
-
-def _tail(path: Path, limit=2000):
-    try:
-        with open(path, "rb") as file:
-            file.seek(max(0, path.stat().st_size - limit))
-            return file.read().decode("utf-8", "replace")
-    except OSError:
-        return ""
-
-
-def run_notebook(notebook, exercise_id, timeout, memory_mb, sandbox):
-    """Run one notebook in its own process; return the harness's result or an error."""
-    cells = [cell.source for cell in notebook.cells if cell.cell_type == "code"]
-    nonce = secrets.token_hex(16)
-    with tempfile.TemporaryDirectory(prefix="rlcourse-grade-") as scratch:
-        scratch = Path(scratch)
-        work, logs = scratch / "work", scratch / "logs"
-        work.mkdir()
-        logs.mkdir()
-        (work / "job.json").write_text(json.dumps(
-            {"exercise": exercise_id, "cells": cells, "nonce": nonce}), encoding="utf-8")
-        with open(logs / "stdout", "wb") as out, open(logs / "stderr", "wb") as err:
-            process = subprocess.Popen(_command(work, sandbox), cwd=work, stdin=subprocess.DEVNULL,
-                                       stdout=out, stderr=err, env=_environment(work),
-                                       preexec_fn=_limits(timeout, memory_mb),
-                                       start_new_session=True)
-            try:
-                process.wait(timeout=timeout)
-                timed_out = False
-            except subprocess.TimeoutExpired:
-                timed_out = True
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
-        progress = (work / "progress").read_text(errors="replace").strip() \
-            if (work / "progress").is_file() else ""
-        where = ("while running the checks" if progress == "checks"
-                 else f"in code cell {int(progress) + 1}" if progress.isdigit() else "")
-        if timed_out:
-            return None, f"timed out after {timeout:g} s {where}".strip()
-        try:
-            result = json.loads((work / "result.json").read_text(encoding="utf-8"))
-            if result.get("nonce") != nonce:
-                raise ValueError("forged")
-        except (OSError, ValueError, AttributeError):
-            stderr = _tail(logs / "stderr")
-            if "MemoryError" in stderr:
-                return None, f"ran out of memory (limit {memory_mb} MB) {where}".strip()
-            status = process.returncode
-            how = (f"killed by signal {-status}" if status < 0 else f"exit status {status}")
-            where = f" {where}" if where else ""
-            return None, (f"the notebook ended the grading process{where} ({how}): does it "
-                          "call sys.exit(), os._exit() or crash Python?")
-    return result, None
-
-
-def grade_notebook(path: Path, notebook, load_error, timeout, memory_mb, sandbox):
+def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot=0,
+                   processes=64, disk_mb=256):
     """The report of one submission (see `rlcourse.grading.report`)."""
-    available, reason = sandbox_status() if sandbox else (False, "--no-sandbox was given")
-    report = {"path": str(path), "exercise": None, "score": 0, "max_score": 0, "error": None,
-              "checks": [], "sandboxed": available,
-              "sandbox_note": None if available else f"not sandboxed: {reason}"}
-    if load_error:
-        report["error"] = load_error
-        return report
-    exercise_id = identify_exercise(notebook, path)
+    start = time.perf_counter()
+    note = None if sandbox_on else ("not sandboxed: --no-sandbox was given, so the notebook "
+                                    "could read and change anything the grader's user can")
+    report = new_report(path, sandbox_on, note)
+    notebook, error = load_submission(Path(path))
+    if error:
+        report["error"] = error
+        return _done(report, start)
+    exercise_id = identify_exercise(notebook, Path(path))
     if exercise_id is None:
         report["error"] = ("cannot tell which exercise this is: it has no rlcourse metadata "
                            "and its file name has no exercise name such as 01_bandits; rename "
                            f"it (known: {', '.join(known_exercises())})")
-        return report
+        return _done(report, start)
     exercise = known_exercises()[exercise_id]
-    report["exercise"] = exercise_id
-    report["max_score"] = exercise.max_score
-    checks = {f"{c.problem}: {c.name}": c for c in exercise.checks}
-    report["checks"] = [{"name": name, "points": c.points, "passed": False,
-                         "message": "not run"} for name, c in checks.items()]
-    result, error = run_notebook(notebook, exercise_id, timeout, memory_mb, available)
-    if error:
-        report["error"] = error
+    report.update(exercise=exercise_id, max_score=exercise.max_score)
+    report["answers"] = analysis.written_answers(notebook)
+    checks = [(f"{c.problem}: {c.name}", c) for c in exercise.checks]
+    report["checks"] = [{"name": name, "problem": c.problem, "points": c.points,
+                         "hidden": c.hidden, "passed": False, "message": "not run"}
+                        for name, c in checks]
+    cells = [cell.source for cell in notebook.cells if cell.cell_type == "code"]
+    del notebook
+    trees = analysis.parse(cells)
+    library = analysis.library_use(trees, exercise.library)
+    findings = analysis.tampering(trees)
+    del trees
+    grading_tampering = [f for f in findings if f["grading"]]
+    report["warnings"] = [f"code cell {f['cell']}, line {f['line']}: {f['what']}"
+                          for f in findings if not f["grading"]]
+
+    session = _Session(cells, exercise.library, timeout=timeout, memory_mb=memory_mb,
+                       sandboxed=sandbox_on, slot=slot, processes=processes, disk_mb=disk_mb)
+    try:
+        failure = session.run_cells()
+        if failure is None:
+            failure = _run_checks(session, checks, report, library)
+    finally:
+        session.close()
+    report["cell_seconds"] = round(session.cell_seconds, 4)
+    if failure:
+        report["error"] = failure
         for item in report["checks"]:
-            item["message"] = "not run (see the error)"
-        return report
-    if result.get("replaced"):
-        names = ", ".join(result["replaced"][:5])
-        report["error"] = (f"the notebook replaced {names}; changing the libraries or checks "
-                           "that grading relies on is not allowed, so it gets no marks")
+            if item["message"] == "not run":
+                item["message"] = "not run (see the error)"
+    if grading_tampering:
+        # what it replaced first: that is what changes a verdict in an unsandboxed grader
+        ordered = sorted(grading_tampering, key=lambda f: not f["what"].startswith("replaced"))
+        listed = "; ".join(f"{f['what']} (code cell {f['cell']}, line {f['line']})"
+                           for f in ordered[:3])
+        more = f"; and {len(ordered) - 3} more" if len(ordered) > 3 else ""
+        report["error"] = f"tampering: the notebook {listed}{more}; it gets no marks"
         for item in report["checks"]:
-            item["message"] = "not counted: the notebook changed the libraries the checks use"
-        return report
-    outcomes = {item.get("name"): item for item in result.get("checks", [])
-                if isinstance(item, dict)}
-    for item in report["checks"]:
-        outcome = outcomes.get(item["name"])
-        if outcome is not None:
-            item["passed"] = outcome.get("passed") is True
-            item["message"] = str(outcome.get("message", ""))[:1000]
+            item["passed"] = False
+            item["message"] = "not counted: the notebook tampers with the grading"
+    elif not failure:
+        report["error"] = _cell_error(session.cell_errors, memory_mb, disk_mb, processes)
     report["score"] = sum(item["points"] for item in report["checks"] if item["passed"])
-    unexpected = [e for e in result.get("cell_errors", [])
-                  if not str(e.get("error", "")).startswith(EXPECTED_FAILURES)]
-    if unexpected:
-        first = unexpected[0]
-        message = str(first.get("error", ""))
-        if message.startswith("MemoryError"):
-            message = f"MemoryError (the memory limit is {memory_mb} MB)"
-        elif "File too large" in message:
-            message = f"{message} (each file and the output are limited to 64 MB)"
-        report["error"] = f"code cell {int(first.get('cell', 0)) + 1} raised {message}"
-        if len(unexpected) > 1:
-            report["error"] += f" (and {len(unexpected) - 1} more cells raised errors)"
+    return _done(report, start)
+
+
+def _done(report, start):
+    report["seconds"] = round(time.perf_counter() - start, 4)
     return report
 
 
-def grade_many(paths, timeout=120.0, memory_mb=4096, sandbox=True):
-    """Grade every notebook in `paths`; one report each, in order. Never raises for a
-    broken or hostile submission."""
+def _run_checks(session, checks, report, library):
+    """Run every check; return an error for the report when the student process failed."""
+    items = {item["name"]: item for item in report["checks"]}
+    objects, tripped = {}, {}
+    for name, check in checks:
+        item = items[name]
+        problem = check.problem
+        if problem in library:
+            qualified, how = library[problem]
+            verb = "is" if how == "is" else "calls"
+            item["message"] = (f"no points: your `{problem.split('.', 1)[1]}` {verb} the course "
+                               f"library's own {qualified}; the exercise asks you to write it "
+                               "yourself")
+            continue
+        if problem not in objects:
+            try:
+                objects[problem] = session.lookup(problem.split(".", 1)[1])
+            except (PeerDied, PeerTimeout) as error:
+                return session.failure(error, f"looking up `{problem.split('.', 1)[1]}`")
+        found = objects[problem]
+        if found is None:
+            item["message"] = (f"no `{problem.split('.', 1)[1]}` is defined in the notebook: did "
+                               "you rename it or not run its cell?")
+            continue
+        obj, library_name = found
+        if library_name:
+            tripped.setdefault(problem, library_name)
+        session.library_calls.clear()
+        try:
+            outcome = check.outcome(obj)
+        except (PeerDied, PeerTimeout) as error:
+            return session.failure(error, f"the check {name}")
+        if session.library_calls:
+            tripped.setdefault(problem, sorted(session.library_calls)[0])
+        item["passed"] = bool(outcome["passed"])
+        item["message"] = outcome["message"][:1000]
+        if outcome["blame"] == "check":
+            item["check_error"] = True
+    for problem, qualified in tripped.items():
+        for item in report["checks"]:
+            if item["problem"] == problem:
+                item["passed"] = False
+                item["message"] = (f"no points: your `{problem.split('.', 1)[1]}` calls the "
+                                   f"course library's own {qualified}; the exercise asks you "
+                                   "to write it yourself")
+    return None
+
+
+def _cell_error(cell_errors, memory_mb, disk_mb, processes):
+    unexpected = [e for e in cell_errors if e["type"] not in EXPECTED_FAILURES]
+    if not unexpected:
+        return None
+    first = unexpected[0]
+    message = f"{first['type']}: {first['message']}"
+    if first["type"] == "MemoryError":
+        message = f"MemoryError (the memory limit is {memory_mb} MB)"
+    elif first.get("errno") == EFBIG or "File too large" in message:
+        message = f"{message} (each file and the output are limited to 64 MB)"
+    elif first.get("errno") in (ENOSPC, EDQUOT):
+        message = f"{message} (the notebook may write at most {disk_mb} MB)"
+    elif first.get("errno") == EAGAIN and first["type"] == "BlockingIOError":
+        message = f"{message} (the notebook may run at most {processes} processes)"
+    elif first["type"] == "PermissionError" or first.get("errno") in (13, 30):
+        message = f"{message} (the sandbox lets a notebook write only its own folder)"
+    where = f" (line {first['line']})" if first.get("line") and first.get("cell") == \
+        first["index"] + 1 else ""
+    text = f"code cell {first['index'] + 1} raised {message}{where}"
+    if len(unexpected) > 1:
+        text += f" (and {len(unexpected) - 1} more cells raised errors)"
+    return text
+
+
+class _Session:
+    """The grader's side of one student process."""
+
+    def __init__(self, cells, equivalents, *, timeout, memory_mb, sandboxed, slot,
+                 processes, disk_mb):
+        from rlcourse.grading import rpc, wire
+
+        self.cells, self.timeout, self.memory_mb = cells, timeout, memory_mb
+        self.disk_mb = disk_mb
+        self.cell_errors, self.cell_seconds, self.where = [], 0.0, ""
+        self.library_calls = set()
+        self.process = sandbox.start(timeout=timeout, memory_mb=memory_mb,
+                                              processes=processes, disk_mb=disk_mb,
+                                              sandboxed=sandboxed, slot=slot)
+        self.peer = rpc.Peer(wire.Channel(self.process.sock), "grader")
+        self.peer.deadline = time.monotonic() + timeout
+        self.peer.on_reply = self._on_reply
+        self.equivalents = {k: list(v) for k, v in equivalents.items()}
+
+    def _on_reply(self, message):
+        names = message.get("lib")
+        if isinstance(names, list):
+            self.library_calls.update(str(n)[:200] for n in names[:20])
+
+    def run_cells(self):
+        """Run the notebook's code cells; None, or the error that stopped them."""
+        try:
+            self.peer.request("job", None, (self.cells, self.equivalents))
+        except (PeerDied, PeerTimeout) as error:
+            return self.failure(error, "while starting Python")
+        except StudentError as error:
+            return f"the grading process could not start: {error}"
+        for index in range(len(self.cells)):
+            self.where = f"in code cell {index + 1}"
+            try:
+                outcome = self.peer.request("run_cell", None, (index,))
+            except (PeerDied, PeerTimeout) as error:
+                return self.failure(error, self.where)
+            except StudentError as error:  # the cell runner itself broke
+                self.cell_errors.append({"index": index, "type": "RuntimeError",
+                                         "message": clean_message(str(error))[:200]})
+                continue
+            if not isinstance(outcome, dict):
+                return "the grading process sent a malformed answer"
+            self.cell_seconds += float(outcome.get("seconds", 0.0) or 0.0)
+            error = outcome.get("error")
+            if isinstance(error, dict):
+                self.cell_errors.append({
+                    "index": index, "type": str(error.get("type", "Error"))[:60],
+                    "message": _first_line(error.get("message", "")),
+                    "errno": error.get("errno") if isinstance(error.get("errno"), int) else None,
+                    "cell": error.get("cell"), "line": error.get("line")})
+        self.where = "while running the checks"
+        return None
+
+    def lookup(self, name):
+        """``(object, library name or None)`` from the notebook's namespace, or None."""
+        found = self.peer.request("lookup", None, (name,))
+        if not isinstance(found, dict) or found.get("missing"):
+            return None
+        library = found.get("library")
+        return found.get("value"), (library if isinstance(library, str) else None)
+
+    def failure(self, error, where):
+        where = where if where.startswith(("in ", "while")) else f"while running {where}"
+        if isinstance(error, PeerTimeout):
+            self.process.kill()
+            return f"timed out after {self.timeout:g} s {where}"
+        time.sleep(0.05)  # let the watchdog or the exit status settle
+        if self.process.memory_exceeded:
+            return (f"ran out of memory: its processes together used more than "
+                    f"{self.memory_mb} MB {where}")
+        if "MemoryError" in self.process.stderr_tail():
+            return f"ran out of memory (limit {self.memory_mb} MB) {where}"
+        return (f"the notebook ended the grading process {where} "
+                f"({self.process.status()}): does it call sys.exit(), os._exit() or crash "
+                "Python?")
+
+    def close(self):
+        try:
+            if self.process.poll() is None:
+                self.peer.channel.send({"op": "bye", "t": None,
+                                        "a": {"$": "tuple", "v": [{"$": "tuple", "v": []},
+                                                                  {"$": "tuple", "v": []}]}})
+        except OSError:
+            pass
+        self.process.close()
+
+
+def _first_line(text, limit=200):
+    text = clean_message(str(text or "")).strip()
+    line = text.splitlines()[0] if text else ""
+    return line if len(line) <= limit else line[:limit] + "..."
+
+
+# --- a batch ---------------------------------------------------------------------------------
+
+def check_sandbox(sandbox_on):
+    """Raise `SandboxUnavailable` (with how to install bubblewrap) when it is wanted and
+    does not work here."""
+    if not sandbox_on:
+        return
+    ok, reason = sandbox.available()
+    if not ok:
+        raise SandboxUnavailable(f"no working sandbox: {reason}. To grade safely, "
+                                 f"{sandbox.INSTALL_HINT}")
+
+
+def grade_many(paths, timeout=120.0, memory_mb=4096, sandbox=True, jobs=1, on_report=None,
+               processes=64, disk_mb=256):
+    """Grade every notebook in `paths`; the reports in order. ``on_report(index, report)``
+    is called as soon as each is known. Never raises for a broken or hostile submission;
+    raises `SandboxUnavailable` before anything runs when `sandbox` is asked for and does
+    not work here."""
     paths = [Path(p) for p in paths]
-    loaded = [load_submission(path) for path in paths]  # read all before running any
-    return [grade_notebook(path, notebook, error, timeout, memory_mb, sandbox)
-            for path, (notebook, error) in zip(paths, loaded)]
+    check_sandbox(sandbox)
+    known_exercises()  # import the checks (and torch) once, before any worker is forked
+    options = dict(timeout=timeout, memory_mb=memory_mb, sandbox_on=sandbox,
+                   processes=processes, disk_mb=disk_mb)
+    reports = [None] * len(paths)
+
+    def deliver(index, report):
+        reports[index] = report
+        if on_report is not None:
+            on_report(index, report)
+
+    jobs = max(1, min(int(jobs), len(paths)))
+    if jobs == 1:
+        for index, path in enumerate(paths):
+            deliver(index, grade_notebook(path, slot=0, **options))
+    else:
+        _parallel(paths, jobs, options, deliver)
+    return reports
+
+
+def _parallel(paths, jobs, options, deliver):
+    context = multiprocessing.get_context("fork")
+    tasks, results = context.SimpleQueue(), context.SimpleQueue()
+    for index, path in enumerate(paths):
+        tasks.put((index, str(path)))
+    for _ in range(jobs):
+        tasks.put(None)
+    workers = [context.Process(target=_worker, args=(slot, tasks, results, options),
+                               daemon=True) for slot in range(jobs)]
+    for worker in workers:
+        worker.start()
+    try:
+        done = 0
+        while done < len(paths):
+            index, report = results.get()
+            done += 1
+            deliver(index, report)
+    finally:
+        for worker in workers:
+            if worker.is_alive():
+                worker.kill()
+        for worker in workers:
+            worker.join(timeout=10)
+
+
+def _worker(slot, tasks, results, options):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the batch
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+    while True:
+        task = tasks.get()
+        if task is None:
+            return
+        index, path = task
+        try:
+            report = grade_notebook(Path(path), slot=slot + 1, **options)
+        except Exception as error:  # noqa: BLE001  (a grader bug: report it, go on)
+            report = new_report(path, options["sandbox_on"], None)
+            report["error"] = f"the grader failed on this notebook: {type(error).__name__}: " \
+                              f"{error}"
+        results.put((index, report))
+
