@@ -162,6 +162,8 @@ def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot
                            for f in ordered[:3])
         more = f"; and {len(ordered) - 3} more" if len(ordered) > 3 else ""
         report["error"] = f"tampering: the notebook {listed}{more}; it gets no marks"
+        if failure:
+            report["error"] += f". Besides, it {failure.replace('the notebook ', '', 1)}"
         for item in report["checks"]:
             item["passed"] = False
             item["message"] = "not counted: the notebook tampers with the grading"
