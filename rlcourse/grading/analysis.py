@@ -134,7 +134,8 @@ def _same_object(a, b):
 
     if a == b:
         return True
-    if not (a.startswith("rlcourse.") and b.startswith("rlcourse.")):
+    trusted = ("rlcourse", "numpy", "scipy", "torch", "gymnasium")
+    if a.split(".")[0] not in trusted or b.split(".")[0] not in trusted:
         return False
     first, second = resolve(a), resolve(b)
     return first is not None and first is second

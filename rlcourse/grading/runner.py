@@ -162,8 +162,9 @@ def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot
                            for f in ordered[:3])
         more = f"; and {len(ordered) - 3} more" if len(ordered) > 3 else ""
         report["error"] = f"tampering: the notebook {listed}{more}; it gets no marks"
-        if failure:
-            report["error"] += f". Besides, it {failure.replace('the notebook ', '', 1)}"
+        besides = failure or _cell_error(session.cell_errors, memory_mb, disk_mb, processes)
+        if besides:
+            report["error"] += f". Besides, {besides.replace('the notebook ', 'it ', 1)}"
         for item in report["checks"]:
             item["passed"] = False
             item["message"] = "not counted: the notebook tampers with the grading"
@@ -197,7 +198,15 @@ def _run_checks(session, checks, report, library):
                 objects[problem] = session.lookup(problem.split(".", 1)[1])
             except (PeerDied, PeerTimeout) as error:
                 return session.failure(error, f"looking up `{problem.split('.', 1)[1]}`")
+            except StudentError as error:
+                objects[problem] = f"the notebook's `{problem.split('.', 1)[1]}` could not be " \
+                                   f"sent to the grader ({type(error).__name__}: " \
+                                   f"{_first_line(error)}): does the notebook change numpy or " \
+                                   "the modules it imported?"
         found = objects[problem]
+        if isinstance(found, str):
+            item["message"] = found
+            continue
         if found is None:
             item["message"] = (f"no `{problem.split('.', 1)[1]}` is defined in the notebook: did "
                                "you rename it or not run its cell?")
@@ -241,7 +250,8 @@ def _cell_error(cell_errors, memory_mb, disk_mb, processes):
     elif first.get("errno") == EAGAIN and first["type"] == "BlockingIOError":
         message = f"{message} (the notebook may run at most {processes} processes)"
     elif first["type"] == "PermissionError" or first.get("errno") in (13, 30):
-        message = f"{message} (the sandbox lets a notebook write only its own folder)"
+        message = (f"{message} (in the sandbox a notebook reads only the Python installation "
+                   "and writes only its own folder)")
     where = f" (line {first['line']})" if first.get("line") and first.get("cell") == \
         first["index"] + 1 else ""
     text = f"code cell {first['index'] + 1} raised {message}{where}"
@@ -324,6 +334,9 @@ class _Session:
                     f"{self.memory_mb} MB {where}")
         if "MemoryError" in self.process.stderr_tail():
             return f"ran out of memory (limit {self.memory_mb} MB) {where}"
+        if "closed the connection" not in str(error):
+            return (f"the notebook broke its connection to the grader {where} ({error}): does "
+                    "it write to files or sockets it did not open?")
         return (f"the notebook ended the grading process {where} "
                 f"({self.process.status()}): does it call sys.exit(), os._exit() or crash "
                 "Python?")

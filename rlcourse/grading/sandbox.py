@@ -104,7 +104,7 @@ def bwrap_command(program, uid, disk_mb):
             "--unshare-cgroup-try", "--die-with-parent", "--new-session",
             *_mounts(), "--proc", "/proc", "--dev", "/dev",
             "--perms", "1777", "--size", str(int(disk_mb) * 2**20), "--tmpfs", "/tmp",
-            "--dir", "/tmp/work", "--chdir", "/tmp/work", *_drop(uid), *program]
+            "--perms", "1777", "--dir", "/tmp/work", "--chdir", "/tmp/work", *_drop(uid), *program]
 
 
 @lru_cache(maxsize=1)

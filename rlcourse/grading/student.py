@@ -14,6 +14,7 @@ which of them ran during the call. The grader also reads the notebook's source f
 
 import functools
 import importlib
+import importlib.util
 import os
 import re
 import signal
@@ -110,16 +111,22 @@ class Student:
         return {}
 
     def _trip_wire(self, equivalents):
+        """Wrap each declared equivalent: now if its module is loaded, else when it is."""
+        self.pending = {}
         for qualified in sorted({q for names in equivalents.values() for q in names}):
             module_name, _, attribute = qualified.rpartition(".")
-            try:
-                module = importlib.import_module(module_name)
-                original = getattr(module, attribute)
-            except (ImportError, AttributeError):
-                continue
-            if not callable(original) or isinstance(original, type):
-                continue
-            setattr(module, attribute, self._wrap(original, qualified))
+            self.pending.setdefault(module_name, []).append((attribute, qualified))
+        for module_name in list(self.pending):
+            if module_name in sys.modules:
+                self._patch(sys.modules[module_name])
+        if self.pending:
+            sys.meta_path.insert(0, _AfterImport(self))
+
+    def _patch(self, module):
+        for attribute, qualified in self.pending.pop(module.__name__, []):
+            original = getattr(module, attribute, None)
+            if callable(original) and not isinstance(original, type):
+                setattr(module, attribute, self._wrap(original, qualified))
 
     def _wrap(self, original, qualified):
         calls = self.library_calls
@@ -136,6 +143,36 @@ class Student:
         if self.library_calls:
             reply["lib"] = sorted(self.library_calls)
             self.library_calls.clear()
+
+
+class _AfterImport:
+    """A meta-path finder that patches a module right after it is first imported."""
+
+    def __init__(self, student):
+        self.student, self.busy = student, set()
+
+    def find_spec(self, name, path=None, target=None):
+        if name not in self.student.pending or name in self.busy:
+            return None
+        self.busy.add(name)
+        try:
+            spec = importlib.util.find_spec(name)
+        finally:
+            self.busy.discard(name)
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            return spec
+        loader, student = spec.loader, self.student
+
+        class Loader:
+            def create_module(self, spec):
+                return loader.create_module(spec)
+
+            def exec_module(self, module):
+                loader.exec_module(module)
+                student._patch(module)
+
+        spec.loader = Loader()
+        return spec
 
 
 def main():
