@@ -1,0 +1,184 @@
+"""The real lab in a real browser: `rlcourse lab`, Debian's chromium, Playwright.
+
+A student's first steps, in a temporary copy of the course (a git repository of its own):
+open 00_start_here from the printed link, run all its cells (no error, figures rendered),
+open their copy of exercise 01 from the file browser, type a wrong `epsilon_greedy`, run
+its check and see the feedback. Afterwards `git status` in the copy is clean: running the
+course's notebooks never changes them, and the student's work lives in the ignored my-work/.
+
+Needs /usr/bin/chromium (Debian: apt-get install chromium; .ci/run installs it) and the
+`playwright` package (the dev extra); no browser is downloaded.
+"""
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+WRONG_EPSILON_GREEDY = (  # explores with probability 1 - epsilon: the classic slip
+    "def epsilon_greedy(Q, epsilon, rng):\n"
+    "    if rng.random() < 1 - epsilon:\n"
+    "        return int(rng.integers(len(Q)))\n"
+    "    return int(np.argmax(Q))\n")
+
+if not Path(CHROMIUM).exists():
+    pytest.skip(f"no {CHROMIUM}: install Debian's chromium (apt-get install chromium), "
+                "as .ci/run does", allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api",
+                               reason="playwright is not installed: pip install -e \".[dev]\"")
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def git(*args, cwd):
+    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True,
+                          text=True).stdout
+
+
+@pytest.fixture
+def course(tmp_path):
+    """A copy of the course's notebooks in a git repository of its own."""
+    copy = tmp_path / "course"
+    for folder in ("notebooks", "exercises", "solutions"):
+        shutil.copytree(ROOT / folder, copy / folder,
+                        ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    shutil.copy(ROOT / ".gitignore", copy / ".gitignore")
+    git("init", "-q", cwd=copy)
+    git("add", ".", cwd=copy)
+    git("-c", "user.name=test", "-c", "user.email=test@example.org", "commit", "-q", "-m",
+        "course", cwd=copy)
+    return copy
+
+
+@pytest.fixture
+def lab(course, tmp_path):
+    """`rlcourse lab` on a free port in the copy; yields its printed link; stops it after."""
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
+    env["JUPYTER_RUNTIME_DIR"] = str(tmp_path / "runtime")
+    env["JUPYTERLAB_WORKSPACES_DIR"] = str(tmp_path / "workspaces")
+    env["JUPYTERLAB_SETTINGS_DIR"] = str(tmp_path / "settings")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "rlcourse.cli", "lab", "--port", str(port),
+         "--ServerApp.port_retries=0", "--LabApp.expose_app_in_browser=True"],
+        cwd=course, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True)
+    lines = []
+    threading.Thread(target=lambda: lines.extend(process.stdout), daemon=True).start()
+    try:
+        deadline = time.monotonic() + 120
+        while not any("/lab/tree/" in line for line in lines):
+            assert process.poll() is None and time.monotonic() < deadline, "".join(lines)
+            time.sleep(0.2)
+        yield next(line.strip() for line in lines if "/lab/tree/" in line)
+    finally:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            raise
+
+
+def wait_until_run(page, timeout_ms):
+    """Wait until every code cell of the current notebook has run (no [*], no [ ])."""
+    page.wait_for_function("""() => {
+        const prompts = [...document.querySelectorAll(
+            '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')];
+        return prompts.length > 0 && prompts.every(p => /\\[\\d+\\]/.test(p.textContent));
+    }""", timeout=timeout_ms)
+
+
+ERRORS = """() => {
+    const notebook = window.jupyterapp.shell.currentWidget.content.model;
+    const errors = [];
+    for (let i = 0; i < notebook.cells.length; i++) {
+        const cell = notebook.cells.get(i);
+        if (cell.type !== 'code') continue;
+        for (const output of cell.outputs.toJSON())
+            if (output.output_type === 'error') errors.push(output.ename + ': ' + output.evalue);
+    }
+    return errors;
+}"""
+
+
+def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, tmp_path):
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch_persistent_context(
+            str(tmp_path / "chromium-profile"), executable_path=CHROMIUM, headless=True,
+            args=FLAGS, viewport={"width": 1400, "height": 1000})
+        try:
+            page = browser.new_page()
+            page.set_default_timeout(180_000)  # generous: CI runs notebooks alongside
+            page.goto(lab)  # the link rlcourse lab printed opens the first notebook
+            tab = page.locator(".lm-TabBar-tab", has_text="00_start_here.ipynb")
+            tab.wait_for()
+            page.locator(".jp-NotebookPanel .jp-Notebook-cell").first.wait_for()
+            page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']",
+                                   state="attached")
+
+            page.get_by_role("menuitem", name="Run", exact=True).click()
+            page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
+            wait_until_run(page, 300_000)
+            assert page.evaluate(ERRORS) == []
+            figures = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-RenderedImage img")
+            figures.first.wait_for()
+            assert page.evaluate("img => img.naturalWidth", figures.first.element_handle()) > 0
+
+            # saving is refused (autosave too): running a lecture never changes the checkout
+            page.keyboard.press("ControlOrMeta+s")
+            page.get_by_text("is read-only").first.wait_for()
+
+            # the student's copy of exercise 01, through the file browser
+            if not page.locator(".jp-FileBrowser").is_visible():
+                page.locator(".jp-SideBar.jp-mod-left .lm-TabBar-tab[data-id='filebrowser']").click()
+            page.locator(".jp-FileBrowser .jp-BreadCrumbs-home").click()
+            page.locator(".jp-DirListing-item", has_text="my-work").first.dblclick()
+            page.locator(".jp-DirListing-item", has_text="01_bandits_exercise.ipynb").first.dblclick()
+            page.locator(".lm-TabBar-tab", has_text="01_bandits_exercise.ipynb").wait_for()
+            page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']",
+                                   state="attached")
+            cells = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-cell")
+            blank = cells.filter(has_text="def epsilon_greedy").first
+            blank.locator(".cm-content").click()
+            page.keyboard.press("ControlOrMeta+a")
+            page.keyboard.press("Delete")
+            page.keyboard.insert_text(WRONG_EPSILON_GREEDY)
+            check_cell = cells.filter(has_text='check("01.epsilon_greedy"').first
+            check_cell.locator(".jp-InputPrompt").click()
+            page.get_by_role("menuitem", name="Run", exact=True).click()
+            page.get_by_role("menuitem", name="Run All Above Selected Cell").click()
+            page.wait_for_function("""() => [...document.querySelectorAll(
+                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-InputPrompt')].some(
+                p => /\\[2\\]/.test(p.textContent))""")
+            check_cell.locator(".jp-InputPrompt").click()
+            page.keyboard.press("Control+Enter")
+            feedback = check_cell.locator(".jp-OutputArea-output", has_text="01.epsilon_greedy")
+            feedback.wait_for()
+            assert "failed" in feedback.inner_text()
+            assert "NotImplementedError" not in feedback.inner_text()
+            page.keyboard.press("ControlOrMeta+s")  # the student's copy saves
+            saved = course / "my-work" / "01_bandits_exercise.ipynb"
+            deadline = time.monotonic() + 60
+            while "rng.random() < 1 - epsilon" not in saved.read_text():
+                assert time.monotonic() < deadline, "the student's copy was not saved"
+                time.sleep(0.5)
+        finally:
+            browser.close()
+    # the lecture ran and the exercise was edited, yet the course's files are untouched
+    assert git("status", "--porcelain", cwd=course) == ""
