@@ -1,19 +1,39 @@
 """Exercise 04: Monte Carlo and TD prediction.
 
-The student writes ``discounted_returns(rewards, gamma)`` (the Monte-Carlo targets G_t of an
-episode) and ``td0_update(V, state, reward, next_state, terminated, alpha, gamma)`` (one
-TD(0) step, S&B eq. 6.2, in place, returning the TD error; no bootstrap from a terminal
-next state).
+The student writes
+
+* ``discounted_returns(rewards, gamma)``: the returns G_0 .. G_{T-1} of an episode;
+* ``td0_update(V, state, reward, next_state, terminated, alpha, gamma)``: one TD(0) step
+  (S&B eq. 6.2) in place, returning the TD error; no bootstrap from a terminal next state;
+* ``predict(env, policy, method, n_episodes, alpha, gamma, initial_value, seed)``: the whole
+  prediction loop, TD(0) online or constant-alpha every-visit MC (S&B eq. 6.1) at the end of
+  each episode, returning V after every episode; a truncated episode is not terminated (TD
+  bootstraps, MC completes its returns with V of the last state);
+* ``batch_predict(episodes, n_states, method, alpha, gamma, theta)``: batch updating
+  (S&B section 6.3) until the values stop changing.
+
+The experiments: S&B Example 6.2's RMS errors on the random walk (TD below MC after 100
+episodes) and Example 6.4's batch answer (V(A) = 0.75 for TD, 0 for MC).
 """
 
+import gymnasium as gym
 import numpy as np
 
-from rlcourse.grading.core import Exercise, expect, expect_close
+from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
+                                              expect_table, number, numbers, random_steps)
+from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("04_mc_and_td_prediction", "Monte Carlo and TD prediction")
+EXERCISE.library_equivalents("04.discounted_returns", "rlcourse.tabular._returns",
+                             "rlcourse.tabular.mc_errors")
+EXERCISE.library_equivalents("04.td0_update", "rlcourse.tabular.td0_update")
+EXERCISE.library_equivalents("04.predict", "rlcourse.tabular.td0_prediction",
+                             "rlcourse.tabular.mc_prediction")
 
 
-def _reference_returns(rewards, gamma):
+# --- references (the check's own; the student's process never sees them) --------------------
+
+def _returns(rewards, gamma):
     G, out = 0.0, []
     for r in reversed(list(rewards)):
         G = r + gamma * G
@@ -21,74 +41,309 @@ def _reference_returns(rewards, gamma):
     return np.array(out[::-1])
 
 
+def _td0(V, state, reward, next_state, terminated, alpha, gamma):
+    target = reward if terminated else reward + gamma * V[next_state]
+    delta = target - V[state]
+    V[state] += alpha * delta
+    return delta
+
+
+def _batch(episodes, n_states, method, alpha, gamma, theta):
+    V = np.zeros(n_states)
+    for _ in range(100_000):
+        increment = np.zeros(n_states)
+        for states, rewards in episodes:
+            G = _returns(rewards, gamma)
+            for t in range(len(rewards)):
+                terminal = t == len(rewards) - 1
+                if method == "td":
+                    target = rewards[t] + (0.0 if terminal else gamma * V[states[t + 1]])
+                else:
+                    target = G[t]
+                increment[states[t]] += target - V[states[t]]
+        V += alpha * increment
+        if np.max(np.abs(alpha * increment)) < theta:
+            return V
+    raise RuntimeError("the reference batch update did not converge")
+
+
+# --- discounted_returns ------------------------------------------------------------------------
+
 def _check_returns(discounted_returns, rewards, gamma, what):
-    got = discounted_returns(list(rewards), gamma)
-    expect(got is not None, f"{what}: discounted_returns returned None; return the array "
-           "of returns G_0 ... G_{T-1}")
-    expect_close(got, _reference_returns(rewards, gamma),
-                 f"{what} (rewards {list(rewards)}, gamma {gamma}): the returns G_t")
+    given = list(rewards)
+    got = discounted_returns(given, gamma)
+    expect(given == list(rewards), f"{what}: your function changed the list of rewards it "
+           f"was given (now {numbers(given)}); compute the returns in a new array")
+    got = as_array(got, what)
+    expect_table(got, _returns(rewards, gamma), f"{what} (rewards {numbers(rewards)}, gamma "
+                 f"{number(gamma)}): the returns G_0 .. G_{len(rewards) - 1}",
+                 "Hint: G_t = R_{t+1} + gamma G_{t+1}, computed backwards from G_T = 0; "
+                 "G_0 includes the first reward")
 
 
 @EXERCISE.check("04.discounted_returns", points=1)
 def driving_home_returns(discounted_returns):
     """the Driving Home times to go, 43, 38, 23, 13, 3 minutes"""
-    _check_returns(discounted_returns, [5, 15, 10, 10, 3], 1.0,
-                   "Driving Home (hint: G_t is the sum of the rewards from t+1 to the end)")
+    _check_returns(discounted_returns, [5, 15, 10, 10, 3], 1.0, "Driving Home")
 
 
 @EXERCISE.check("04.discounted_returns", points=1)
 def discounts_later_rewards(discounted_returns):
-    """with gamma = 0.5 the rewards 1, 0, 2 give returns 1.5, 1, 2"""
-    _check_returns(discounted_returns, [1.0, 0.0, 2.0], 0.5,
-                   "discounting (hint: work backwards, G_t = R_{t+1} + gamma G_{t+1})")
+    """with gamma = 0.5 the rewards 1, 0, 2, 4 give the returns 2, 2, 4, 4"""
+    _check_returns(discounted_returns, [1.0, 0.0, 2.0, 4.0], 0.5, "discounting")
 
 
 @EXERCISE.check("04.discounted_returns", points=2, hidden=True)
 def other_episodes(discounted_returns):
     """random episodes of several lengths and discounts, and a one-step episode"""
     rng = np.random.default_rng(404)
-    for length, gamma in [(1, 0.9), (7, 0.9), (20, 0.99), (12, 0.0)]:
+    for length, gamma in [(1, 0.9), (7, 0.9), (20, 0.99), (12, 0.0), (6, 0.5)]:
         rewards = np.round(rng.normal(size=length), 3).tolist()
         _check_returns(discounted_returns, rewards, gamma, f"a {length}-step episode")
 
 
-def _check_td0(td0_update, V, args, what):
-    state, reward, next_state, terminated, alpha, gamma = args
-    expected_V = np.array(V, dtype=float)
-    target = reward if terminated else reward + gamma * expected_V[next_state]
-    expected_delta = target - expected_V[state]
-    expected_V[state] += alpha * expected_delta
-    got_V = np.array(V, dtype=float)
-    delta = td0_update(got_V, *args)
-    expect_close(got_V, expected_V, f"{what}: V after the update (update V in place, only "
-                 "V[state] changes)")
-    expect(delta is not None and np.isclose(float(delta), expected_delta),
-           f"{what}: return the TD error delta = target - V[state] = {expected_delta:g}, "
-           f"you returned {delta!r}")
+# --- td0_update ----------------------------------------------------------------------------------
+
+TD_STEP = ([0.0, 2.0, 5.0], (0, -1.0, 2, False, 0.5, 0.9))
+TD_TERMINAL = ([0.0, 2.0, 5.0], (0, -1.0, 2, True, 0.5, 0.9))
 
 
 @EXERCISE.check("04.td0_update", points=1)
 def bootstraps_from_the_next_state(td0_update):
     """V = [0, 2, 5], step 0 -> 2 with reward -1, alpha 0.5, gamma 0.9: V[0] becomes 1.75"""
-    _check_td0(td0_update, [0.0, 2.0, 5.0], (0, -1.0, 2, False, 0.5, 0.9),
-               "a step to a non-terminal state (target R + gamma V(S'))")
+    check_table(td0_update, _td0, *TD_STEP, "a step to a non-terminal state",
+                "Hint: the target is R + gamma V(S'); only V[state] changes, in place")
 
 
 @EXERCISE.check("04.td0_update", points=1)
 def no_bootstrap_from_a_terminal_state(td0_update):
     """a terminal next state counts as 0, whatever V holds for it"""
-    _check_td0(td0_update, [0.0, 2.0, 5.0], (0, -1.0, 2, True, 0.5, 0.9),
-               "a step into a terminal state (its value is 0 by definition, so the target "
-               "is R alone: got the wrong V if you used V[next_state])")
+    check_table(td0_update, _td0, *TD_TERMINAL, "a step into a terminal state",
+                "Hint: a terminal state is worth 0 by definition, so when terminated is "
+                "True the target is R alone, not R + gamma V[next_state]")
+
+
+@EXERCISE.check("04.td0_update", points=1)
+def returns_the_td_error(td0_update):
+    """the returned value is the TD error R + gamma V(S') - V(S)"""
+    check_td_error(td0_update, _td0, *TD_STEP, "a step to a non-terminal state")
+    check_td_error(td0_update, _td0, *TD_TERMINAL, "a step into a terminal state")
 
 
 @EXERCISE.check("04.td0_update", points=2, hidden=True)
-def random_steps(td0_update):
+def random_td0_steps(td0_update):
     """random tables and steps, terminal or not, several alphas and gammas"""
-    rng = np.random.default_rng(44)
-    for k in range(6):
-        V = np.round(rng.normal(size=7), 3)
-        s, s2 = (int(x) for x in rng.integers(7, size=2))
-        args = (s, float(np.round(rng.normal(), 3)), s2, bool(k % 2), [0.1, 0.5, 1.0][k % 3],
-                [1.0, 0.9, 0.5][k % 3])
-        _check_td0(td0_update, V, args, f"random step {k + 1}")
+    for k, (V, args) in enumerate(random_steps(44, 6, 7)):
+        check_table(td0_update, _td0, V, args, f"random step {k + 1}")
+        check_td_error(td0_update, _td0, V, args, f"random step {k + 1}")
+
+
+# --- predict: the random walk ------------------------------------------------------------------
+
+WALK = dict(desc=["HFFSFFG"], is_slippery=False)   # H A B C D E G, start C
+LEFT, RIGHT = 0, 2
+TRUE_VALUES = np.arange(1, 6) / 6
+
+
+def _walk(**kwargs):
+    return gym.make("FrozenLake-v1", **WALK, **kwargs)
+
+
+def _coin():
+    policy = np.zeros((7, 4))
+    policy[:, [LEFT, RIGHT]] = 0.5
+    return policy
+
+
+def _history(predict, method, n_episodes, alpha, seed, env=None, initial_value=0.5,
+             gamma=1.0):
+    env = _walk() if env is None else env
+    got = predict(env, _coin(), method, n_episodes, alpha, gamma, initial_value, seed)
+    what = f"predict(method={method!r}, n_episodes={n_episodes})"
+    expect(got is not None, f"{what} returned None; return the array of values after each "
+           "episode, shape (n_episodes + 1, n_states)")
+    history = as_array(got, what)
+    expect(history.shape == (n_episodes + 1, 7),
+           f"{what} returned shape {history.shape}; expected ({n_episodes + 1}, 7): row 0 "
+           "holds the initial values, row k the values after k episodes")
+    return history
+
+
+@EXERCISE.check("04.predict", points=1)
+def starts_from_the_initial_values(predict):
+    """row 0 is the initial values; row k holds V after k episodes"""
+    for method in ("td", "mc"):
+        history = _history(predict, method, 5, 0.1, seed=0)
+        expect_table(history[0], np.full(7, 0.5), f"method {method!r}: row 0 (before any "
+                     "episode)", "Hint: store a copy of V before the first episode, then a "
+                     "copy after each one (V.copy(), not V itself)")
+        expect(not np.allclose(history[5], history[0]), f"method {method!r}: after 5 "
+               "episodes of the random walk V has not changed at all")
+
+
+@EXERCISE.check("04.predict", points=1)
+def td_changes_one_state_in_the_first_episode(predict):
+    """TD(0), first episode: only the state next to the end moves, by alpha * (R - 0.5)"""
+    for seed in (0, 1, 2, 3):
+        history = _history(predict, "td", 1, 0.1, seed)
+        changed = np.flatnonzero(~np.isclose(history[1], history[0]))
+        expect(len(changed) == 1 and changed[0] in (1, 5),
+               f"seed {seed}: after the first TD(0) episode the states {changed.tolist()} "
+               "changed; only the last state before the end (A or E) can have changed, "
+               "since every other target R + V(S') equals 0 + 0.5. Hint: when terminated "
+               "is True the target is the reward alone (the terminal state is worth 0, "
+               "whatever V holds for it)")
+        s = changed[0]
+        want = 0.5 + 0.1 * ((1.0 if s == 5 else 0.0) - 0.5)
+        expect(np.isclose(history[1, s], want), f"seed {seed}: V of state {s} after the "
+               f"first episode is {number(history[1, s])}, expected {number(want)}")
+
+
+@EXERCISE.check("04.predict", points=1)
+def mc_moves_every_visited_state_towards_the_return(predict):
+    """constant-alpha MC, first episode: every visited state moves towards the same return"""
+    for seed in (0, 1, 2, 3):
+        change = np.diff(_history(predict, "mc", 1, 0.1, seed)[:2], axis=0)[0]
+        moved = change[1:6][~np.isclose(change[1:6], 0)]
+        expect(not np.isclose(change[3], 0), f"seed {seed}: after the first MC episode "
+               "V(C), the start, has not changed; MC updates every state visited, "
+               "at the end of the episode")
+        expect(np.all(moved > 0) or np.all(moved < 0), f"seed {seed}: after the first MC "
+               f"episode the changes of A..E are {numbers(change[1:6])}; with gamma = 1 and "
+               "a reward only at the end, every visited state has the same return (1 or 0), "
+               "so all must move the same way. Hint: the target is the return G_t, not the "
+               "reward R_{t+1}")
+
+
+def _rms(predict, method, alpha, seeds, n_episodes=100):
+    return np.mean([np.sqrt(np.mean((_history(predict, method, n_episodes, alpha, s)[:, 1:6]
+                                     - TRUE_VALUES) ** 2, axis=1)) for s in seeds], axis=0)
+
+
+def _check_ordering(predict, seeds, td_alpha, mc_alpha, td_range, mc_range):
+    td, mc = _rms(predict, "td", td_alpha, seeds), _rms(predict, "mc", mc_alpha, seeds)
+    where = f"over {len(seeds)} runs (seeds {seeds[0]}..{seeds[-1]}) of 100 episodes"
+    expect(td_range[0] <= td[-1] <= td_range[1], f"TD(0) with alpha = {td_alpha}: RMS error "
+           f"after 100 episodes {number(td[-1])} {where}; a right TD(0) gives between "
+           f"{td_range[0]} and {td_range[1]}")
+    expect(mc_range[0] <= mc[-1] <= mc_range[1], f"MC with alpha = {mc_alpha}: RMS error "
+           f"after 100 episodes {number(mc[-1])} {where}; a right constant-alpha MC gives "
+           f"between {mc_range[0]} and {mc_range[1]}")
+    expect(td[-1] < mc[-1] - 0.01, f"TD(0) should end clearly below MC (S&B Example 6.2): "
+           f"TD {number(td[-1])}, MC {number(mc[-1])}")
+
+
+@EXERCISE.check("04.predict", points=2)
+def td_beats_mc_on_the_random_walk(predict):
+    """S&B Example 6.2: after 100 episodes TD(0) (alpha 0.1) is below MC (alpha 0.02)"""
+    _check_ordering(predict, list(range(20)), 0.1, 0.02, (0.035, 0.08), (0.06, 0.11))
+
+
+@EXERCISE.check("04.predict", points=1)
+def truncation_is_not_termination(predict):
+    """with a one-step time limit every episode is truncated and nothing changes"""
+    for method in ("td", "mc"):
+        history = _history(predict, method, 20, 0.5, seed=0, env=_walk(max_episode_steps=1))
+        expect_table(history[-1], np.full(7, 0.5), f"method {method!r}, a time limit of one "
+                     "step (every episode truncated after one step, reward 0): V after 20 "
+                     "episodes", "A truncated episode did not reach a terminal state: TD "
+                     "bootstraps from V(S') as usual, and MC completes each return with "
+                     "gamma^(T-t) V(S_T); here every target is 0 + 0.5, so nothing moves. "
+                     "Pass `terminated`, not `terminated or truncated`")
+
+
+@EXERCISE.check("04.predict", points=1)
+def uses_the_seed(predict):
+    """the same seed gives the same values; another seed other values"""
+    for method in ("td", "mc"):
+        a, b = _history(predict, method, 10, 0.1, 5), _history(predict, method, 10, 0.1, 5)
+        expect(np.array_equal(a, b), f"method {method!r}: two calls with seed 5 gave "
+               "different values. Draw every action from rng = np.random.default_rng(seed), "
+               "never from np.random")
+        c = _history(predict, method, 10, 0.1, 6)
+        expect(not np.array_equal(a, c), f"method {method!r}: seeds 5 and 6 gave the same "
+               "values: create the generator from the seed you are given")
+
+
+@EXERCISE.check("04.predict", points=3, hidden=True)
+def ordering_on_other_runs(predict):
+    """Example 6.2 on other runs and step sizes; the first episodes of other seeds"""
+    _check_ordering(predict, list(range(100, 120)), 0.05, 0.03, (0.02, 0.06), (0.07, 0.125))
+    for seed in (40, 41, 42):
+        history = _history(predict, "td", 1, 0.2, seed)
+        changed = np.flatnonzero(~np.isclose(history[1], history[0]))
+        expect(len(changed) == 1, f"seed {seed}: the first TD(0) episode changed the states "
+               f"{changed.tolist()}")
+    history = _history(predict, "mc", 30, 0.3, 7, env=_walk(max_episode_steps=1))
+    expect_table(history[-1], np.full(7, 0.5), "MC, one-step time limit, alpha 0.3")
+
+
+# --- batch_predict: You are the predictor (S&B Example 6.4) --------------------------------------
+
+A, B, END = 0, 1, 2
+EXAMPLE_6_4 = [([A, B, END], [0.0, 0.0])] + [([B, END], [1.0])] * 6 + [([B, END], [0.0])]
+# a batch with rewards along the way and a state visited twice in one episode
+OTHER_BATCH = [([0, 1, 0, 2, 3], [1.0, -1.0, 2.0, 0.0]), ([1, 2, 3], [0.5, 1.0]),
+               ([2, 0, 3], [0.0, 3.0])]
+
+
+def _copy(episodes):
+    return [(list(states), list(rewards)) for states, rewards in episodes]
+
+
+def _batch_values(batch_predict, episodes, n_states, method, alpha=0.1, gamma=1.0,
+                  theta=1e-10):
+    given = _copy(episodes)
+    got = batch_predict(given, n_states, method, alpha, gamma, theta)
+    expect(given == _copy(episodes), "batch_predict changed the episodes it was given; "
+           "only read them")
+    return as_array(got, f"batch_predict(method={method!r})", (n_states,))
+
+
+@EXERCISE.check("04.batch_predict", points=2)
+def you_are_the_predictor(batch_predict):
+    """S&B Example 6.4: batch TD says V(A) = 0.75, batch MC says V(A) = 0; V(B) = 0.75"""
+    td = _batch_values(batch_predict, EXAMPLE_6_4, 3, "td")
+    mc = _batch_values(batch_predict, EXAMPLE_6_4, 3, "mc")
+    for name, V in (("td", td), ("mc", mc)):
+        expect(np.isclose(V[B], 0.75, atol=1e-6), f"method {name!r}: V(B) = {number(V[B])}; "
+               "six of the eight visits of B were followed by 1, so both methods give 0.75")
+    expect(np.isclose(mc[A], 0.0, atol=1e-6), f"batch MC: V(A) = {number(mc[A])}; the one "
+           "return observed from A is 0, and MC averages the returns observed")
+    expect(np.isclose(td[A], 0.75, atol=1e-6), f"batch TD: V(A) = {number(td[A])}; A always "
+           "moved to B with reward 0, so TD's answer is 0 + V(B) = 0.75. Hint: sweep the "
+           "whole batch, add up the increments, apply them, and repeat until no value "
+           "changes by more than theta")
+
+
+@EXERCISE.check("04.batch_predict", points=1)
+def rewards_along_the_way_and_revisits(batch_predict):
+    """a batch with rewards on the way, a revisited state and gamma = 0.9"""
+    for method in ("td", "mc"):
+        got = _batch_values(batch_predict, OTHER_BATCH, 4, method, alpha=0.1, gamma=0.9)
+        expect_table(got, _batch(OTHER_BATCH, 4, method, 0.1, 0.9, 1e-12),
+                     f"method {method!r}, episodes {OTHER_BATCH}, gamma 0.9", atol=1e-5,
+                     hint="MC's targets are the discounted returns G_t of every visit "
+                     "(every-visit MC); TD's are R + gamma V(S'), with V = 0 for the last "
+                     "state of each episode (terminal)")
+
+
+@EXERCISE.check("04.batch_predict", points=2, hidden=True)
+def random_batches(batch_predict):
+    """random batches of random-walk episodes, several discounts"""
+    rng = np.random.default_rng(64)
+    for k, gamma in enumerate([1.0, 0.8, 0.95]):
+        episodes = []
+        for _ in range(int(rng.integers(3, 7))):
+            s, states, rewards = 3, [3], []
+            while 0 < s < 6:
+                s += int(rng.choice([-1, 1]))
+                states.append(s)
+                rewards.append(float(s == 6))
+            episodes.append((states, rewards))
+        visits = np.bincount([s for states, _ in episodes for s in states[:-1]], minlength=7)
+        alpha = float(np.round(0.5 / visits.max(), 4))   # small enough to converge
+        for method in ("td", "mc"):
+            got = _batch_values(batch_predict, episodes, 7, method, alpha=alpha, gamma=gamma)
+            expect_table(got, _batch(episodes, 7, method, alpha, gamma, 1e-12),
+                         f"random batch {k + 1}, method {method!r}", atol=1e-5)

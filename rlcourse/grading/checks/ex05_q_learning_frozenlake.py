@@ -1,118 +1,309 @@
 """Exercise 05: Q-learning on FrozenLake.
 
-The student writes ``epsilon_greedy(q_values, epsilon, rng)`` (a random action with
-probability epsilon, else a greedy one, ties broken uniformly at random) and
-``q_learning_update(Q, state, action, reward, next_state, terminated, alpha, gamma)`` (one
-Q-learning step in place, returning the TD error; no bootstrap from a terminal next state).
-Frequencies are measured over thousands of draws from a seeded generator, with tolerances
-far wider than the sampling noise.
+The student writes
+
+* ``q_learning_update(Q, state, action, reward, next_state, terminated, alpha, gamma)``: one
+  Q-learning step (S&B eq. 6.8) in place, returning the TD error; the reward alone when the
+  next state is terminal;
+* ``q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value,
+  bootstrap_terminal)``: S&B's Q-learning box end to end with their update and the
+  library's ``tabular.epsilon_greedy`` (written in exercise 01); ``alpha`` and ``epsilon``
+  are numbers or one value per episode; ``bootstrap_terminal=True`` is the conversation's
+  line (it passes ``terminated=False`` to the update);
+* ``greedy_return(env, Q, gamma)``: the discounted return of one greedy episode, which
+  answers the student's "is the reward Q[state, action]?" with a number.
+
+Experiments: greedy success of at least 0.70 on slippery 4x4 FrozenLake (the best possible
+within the 100-step limit is 0.744), and the hole-state experiment (bootstrapping from
+terminal states changes nothing with Q0 = 0 and ruins learning with optimistic Q0 = 1).
 """
 
+import gymnasium as gym
 import numpy as np
 
-from rlcourse import tabular
-from rlcourse.grading.checks._tabular import check_update, small_table
+from rlcourse import dp, mdp, tabular
+from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
+                                              expect_table, number, numbers, random_steps)
 from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("05_q_learning_frozenlake", "Q-learning on FrozenLake")
+EXERCISE.library_equivalents("05.q_learning_update", "rlcourse.tabular.q_learning_update")
+EXERCISE.library_equivalents("05.q_learning", "rlcourse.tabular.q_learning")
+EXERCISE.library_equivalents("05.greedy_return", "rlcourse.tabular.greedy_path",
+                             "rlcourse.tabular.evaluate")
 
-DRAWS = 2000
+L, D, R, U = 0, 1, 2, 3  # Gymnasium's FrozenLake numbering
 
 
-def _frequencies(epsilon_greedy, q_values, epsilon, seed):
+# --- references (the check's own) ----------------------------------------------------------------
+
+def _update(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    target = reward if terminated else reward + gamma * np.max(Q[next_state])
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return delta
+
+
+def _q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
+                bootstrap_terminal=False):
     rng = np.random.default_rng(seed)
-    q_values = np.asarray(q_values, dtype=float)
-    actions = [epsilon_greedy(q_values.copy(), epsilon, rng) for _ in range(DRAWS)]
-    bad = [a for a in actions
-           if not (isinstance(a, (int, np.integer)) and 0 <= a < len(q_values))]
-    if bad:
-        expect(False, f"epsilon_greedy must return one action index, an int from 0 to "
-               f"{len(q_values) - 1}; got {bad[0]!r}")
-    return np.bincount(np.asarray(actions, dtype=int), minlength=len(q_values)) / DRAWS
+    alphas, epsilons = np.full(n_episodes, alpha, float), np.full(n_episodes, epsilon, float)
+    Q = np.full((env.observation_space.n, env.action_space.n), float(initial_value))
+    for episode in range(n_episodes):
+        state, _ = env.reset(seed=seed if episode == 0 else None)
+        while True:
+            action = tabular.epsilon_greedy(Q[state], epsilons[episode], rng)
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            _update(Q, state, action, reward, next_state,
+                    False if bootstrap_terminal else terminated, alphas[episode], gamma)
+            state = next_state
+            if terminated or truncated:
+                break
+    return Q
 
 
-def _expected(q_values, epsilon):
-    q_values = np.asarray(q_values, dtype=float)
-    best = q_values == q_values.max()
-    return epsilon / len(q_values) + (1 - epsilon) * best / best.sum()
+# --- q_learning_update ---------------------------------------------------------------------------
+
+def _table():
+    Q = np.zeros((4, 3))
+    Q[2] = [1.0, 4.0, 2.0]
+    Q[3] = [9.0, 9.0, 9.0]
+    return Q
 
 
-def _check_frequencies(epsilon_greedy, q_values, epsilon, seed, what, hint):
-    got = _frequencies(epsilon_greedy, q_values, epsilon, seed)
-    want = _expected(q_values, epsilon)
-    expect(np.all(np.abs(got - want) < 0.05),
-           f"{what} (Q = {list(q_values)}, epsilon = {epsilon}): over {DRAWS} calls the "
-           f"actions came with frequencies {np.round(got, 3).tolist()}, expected about "
-           f"{np.round(want, 3).tolist()} ({hint})")
-
-
-@EXERCISE.check("05.epsilon_greedy", points=1)
-def greedy_when_epsilon_is_zero(epsilon_greedy):
-    """with epsilon = 0 and one best action, always that action"""
-    _check_frequencies(epsilon_greedy, [0.1, 0.5, 0.2, -1.0], 0.0, 1, "epsilon = 0",
-                       "hint: exploit with the action of the largest Q-value")
-
-
-@EXERCISE.check("05.epsilon_greedy", points=1)
-def ties_are_broken_at_random(epsilon_greedy):
-    """a row of zeros: every action about equally often, even with epsilon = 0"""
-    _check_frequencies(epsilon_greedy, [0.0, 0.0, 0.0, 0.0], 0.0, 2, "all actions tied",
-                       "hint: np.argmax always returns the first maximum; choose among "
-                       "np.flatnonzero(q_values == q_values.max()) with the rng")
-
-
-@EXERCISE.check("05.epsilon_greedy", points=1)
-def explores_with_probability_epsilon(epsilon_greedy):
-    """epsilon = 1 explores uniformly, epsilon = 0.2 picks the best action 85% of the time"""
-    _check_frequencies(epsilon_greedy, [1.0, 0.0, 0.0, 0.0], 1.0, 3, "epsilon = 1",
-                       "hint: with probability epsilon, any action uniformly at random")
-    _check_frequencies(epsilon_greedy, [0.0, 3.0, 1.0, 2.0], 0.2, 4, "epsilon = 0.2",
-                       "hint: a random action can also be the greedy one, so the greedy "
-                       "action comes 1 - epsilon + epsilon/4 of the time")
-
-
-@EXERCISE.check("05.epsilon_greedy", points=2, hidden=True)
-def other_rows(epsilon_greedy):
-    """six actions, partial ties, negative values, several epsilons"""
-    cases = [([-1.0, -1.0, -3.0, -2.0, -5.0, -1.0], 0.0), ([2.0, 2.0, 0.0], 0.3),
-             ([0.0, 0.0, 0.0, 5.0, 0.0, 0.0], 0.5), ([-0.5, -0.25], 0.1)]
-    for k, (q_values, epsilon) in enumerate(cases):
-        _check_frequencies(epsilon_greedy, q_values, epsilon, 50 + k, f"case {k + 1}",
-                           "explore with probability epsilon, else a greedy action with "
-                           "ties broken at random")
-
-
-def _check_update(student_update, Q, args, what, hint=""):
-    check_update(student_update, tabular.q_learning_update, Q, args, what, hint)
-
-
-_table = small_table
+STEP = (0, 0, -1.0, 2, False, 0.5, 0.9)
+INTO_TERMINAL = (1, 0, 1.0, 3, True, 0.5, 0.9)
 
 
 @EXERCISE.check("05.q_learning_update", points=1)
 def bootstraps_from_the_best_next_action(q_learning_update):
-    """step 0 -> 2 with reward -1: the target is -1 + gamma * max Q[2] = -1 + 0.9 * 4"""
-    _check_update(q_learning_update, _table(), (0, 1, -1.0, 2, False, 0.5, 0.9),
-                  "a step to a non-terminal state",
-                  " (hint: the target is reward + gamma * the LARGEST Q-value of next_state)")
+    """step 0 -> 2 with action 0, reward -1: the target is -1 + gamma * max Q[2] = -1 + 0.9 * 4"""
+    check_table(q_learning_update, _update, _table(), STEP, "a step to a non-terminal state",
+                "Hint: the target is reward + gamma * the LARGEST Q-value of next_state; "
+                "only Q[state, action] changes, in place")
 
 
 @EXERCISE.check("05.q_learning_update", points=1)
 def no_bootstrap_from_a_terminal_state(q_learning_update):
     """a terminal next state is worth 0: the target is the reward alone"""
-    _check_update(q_learning_update, _table(), (1, 0, 1.0, 3, True, 0.5, 0.9),
-                  "a step into a terminal state",
-                  " (hint: when terminated is True the target is just the reward; Q[3] "
-                  "holds 9s that must not be used)")
+    check_table(q_learning_update, _update, _table(), INTO_TERMINAL,
+                "a step into a terminal state", "Hint: when terminated is True the target "
+                "is just the reward; Q[3] holds 9s that must not be used")
+
+
+@EXERCISE.check("05.q_learning_update", points=1)
+def returns_the_td_error(q_learning_update):
+    """the returned value is the TD error, target - Q[state, action]"""
+    check_td_error(q_learning_update, _update, _table(), STEP, "a step to a non-terminal state")
+    check_td_error(q_learning_update, _update, _table(), INTO_TERMINAL,
+                   "a step into a terminal state")
 
 
 @EXERCISE.check("05.q_learning_update", points=2, hidden=True)
-def random_steps(q_learning_update):
+def random_q_steps(q_learning_update):
     """random tables and steps, terminal or not"""
-    rng = np.random.default_rng(55)
-    for k in range(6):
-        Q = np.round(rng.normal(size=(6, 4)), 3)
-        s, s2 = (int(x) for x in rng.integers(6, size=2))
-        args = (s, int(rng.integers(4)), float(np.round(rng.normal(), 3)), s2, bool(k % 2),
-                [0.1, 0.5, 1.0][k % 3], [0.99, 0.9, 0.5][k % 3])
-        _check_update(q_learning_update, Q, args, f"random step {k + 1}")
+    for k, (Q, args) in enumerate(random_steps(55, 6, 6, 4)):
+        check_table(q_learning_update, _update, Q, args, f"random step {k + 1}")
+        check_td_error(q_learning_update, _update, Q, args, f"random step {k + 1}")
+
+
+# --- q_learning: the loop ------------------------------------------------------------------------
+
+def _lake(**kwargs):
+    return gym.make("FrozenLake-v1", **kwargs)
+
+
+def _run(q_learning, env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
+         bootstrap_terminal=False):
+    got = q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value,
+                     bootstrap_terminal)
+    n_states, n_actions = env.observation_space.n, env.action_space.n
+    return as_array(got, f"q_learning(n_episodes={n_episodes}, seed={seed}) must return the "
+                    "table Q", (n_states, n_actions))
+
+
+def _same_table(q_learning, env_kwargs, n_episodes, alpha, gamma, epsilon, seed, what):
+    got = _run(q_learning, _lake(**env_kwargs), n_episodes, alpha, gamma, epsilon, seed)
+    want = _q_learning(_lake(**env_kwargs), n_episodes, alpha, gamma, epsilon, seed)
+    expect_table(got, want, f"{what}: Q after {n_episodes} episodes with seed {seed}",
+                 "With the same seed your loop must make the same random draws as S&B's box: "
+                 "rng = np.random.default_rng(seed); env.reset(seed=seed) for the first "
+                 "episode only; in every step ONE call tabular.epsilon_greedy(Q[state], "
+                 "epsilon, rng), then env.step, then your update with `terminated`; the "
+                 "episode ends when terminated or truncated", atol=1e-9)
+
+
+@EXERCISE.check("05.q_learning", points=2)
+def same_table_as_the_box(q_learning):
+    """30 short episodes on the conversation's lake: the same Q as S&B's box, same seed"""
+    _same_table(q_learning, dict(is_slippery=False, reward_schedule=(1, 0, -0.01),
+                                 max_episode_steps=3), 30, 0.5, 0.9, 0.3, 3,
+                "the conversation's lake with a 3-step time limit")
+
+
+@EXERCISE.check("05.q_learning", points=1)
+def finds_the_six_step_path(q_learning):
+    """500 episodes on the deterministic lake: the greedy path reaches the goal in 6 steps"""
+    env = _lake(is_slippery=False)
+    Q = _run(q_learning, env, 500, 0.5, 0.95, 0.1, 0)
+    path = tabular.greedy_path(env, Q.argmax(axis=1), max_steps=30)
+    expect(path.terminated and path.states[-1] == 15 and len(path) == 6,
+           f"after 500 episodes (alpha 0.5, gamma 0.95, epsilon 0.1, seed 0) the greedy "
+           f"path of your Q visits {path.states[:12]}; it should reach the goal 15 in 6 steps")
+
+
+@EXERCISE.check("05.q_learning", points=1)
+def truncation_is_not_termination(q_learning):
+    """with a one-step time limit every episode is truncated: targets still look ahead"""
+    env = _lake(is_slippery=False, reward_schedule=(1, 0, -1), max_episode_steps=1)
+    Q = _run(q_learning, env, 200, 1.0, 0.9, 1.0, 0)
+    expect_table(Q[0], [-1.9, -1.0, -1.0, -1.9], "one-step time limit, -1 per step, gamma "
+                 "0.9, alpha 1, epsilon 1: Q[0] (LEFT, DOWN, RIGHT, UP) after 200 episodes",
+                 "Every episode is truncated after one step, never terminated: LEFT and UP "
+                 "bump into the wall and stay in state 0, so their target is -1 + 0.9 * "
+                 "max Q[0] = -1.9. Pass `terminated`, not `terminated or truncated`, to the "
+                 "update, and end the episode on either")
+
+
+@EXERCISE.check("05.q_learning", points=1)
+def uses_the_seed(q_learning):
+    """the same seed gives the same table; another seed another table"""
+    env = dict(is_slippery=False, reward_schedule=(1, 0, -0.01))
+    a = _run(q_learning, _lake(**env), 20, 0.5, 0.9, 0.5, 7)
+    b = _run(q_learning, _lake(**env), 20, 0.5, 0.9, 0.5, 7)
+    expect(np.array_equal(a, b), "two calls with seed 7 gave different tables: draw every "
+           "random number from rng = np.random.default_rng(seed), never from np.random")
+    c = _run(q_learning, _lake(**env), 20, 0.5, 0.9, 0.5, 8)
+    expect(not np.array_equal(a, c), "seeds 7 and 8 gave the same table: create the "
+           "generator from the seed you are given")
+
+
+SEED_LAKE = dict(is_slippery=False, reward_schedule=(1, 0, -0.01))  # the conversation's lake
+V_START = -0.01 * sum(0.95 ** k for k in range(5)) + 0.95 ** 5      # 0.72854...
+
+
+def _walk_end(env, Q):
+    path = tabular.greedy_path(env, np.asarray(Q).argmax(axis=1), max_steps=30)
+    return path.states[-1] if path.terminated else None
+
+
+@EXERCISE.check("05.q_learning", points=2)
+def the_hole_state_experiment(q_learning):
+    """bootstrapping from holes changes nothing from Q0 = 0, and ruins learning from Q0 = 1"""
+    args = (2000, 0.8, 0.95, 0.1, 0)
+    env = _lake(**SEED_LAKE)
+    plain = _run(q_learning, env, *args, initial_value=0.0)
+    seeds_line = _run(q_learning, _lake(**SEED_LAKE), *args, initial_value=0.0,
+                      bootstrap_terminal=True)
+    expect(np.array_equal(plain, seeds_line), "from Q0 = 0, bootstrap_terminal=True should "
+           "give exactly the same table as the right rule: the holes' rows are never "
+           "updated (no action is taken in a hole), so they stay 0 and the target is the "
+           "same. Your two tables differ: with bootstrap_terminal=True pass terminated=False "
+           "to your update and change nothing else")
+    optimistic = _run(q_learning, _lake(**SEED_LAKE), *args, initial_value=1.0)
+    expect(_walk_end(env, optimistic) == 15, "from Q0 = 1 with the right rule the greedy "
+           f"path should reach the goal; yours ends in {_walk_end(env, optimistic)}")
+    expect(np.isclose(optimistic[0].max(), V_START, atol=1e-6), "from Q0 = 1 the value of "
+           f"the start should converge to the optimum {number(V_START)}; yours is "
+           f"{number(optimistic[0].max())}")
+    broken = _run(q_learning, _lake(**SEED_LAKE), *args, initial_value=1.0,
+                  bootstrap_terminal=True)
+    end = _walk_end(env, broken)
+    expect(end in (5, 7, 11, 12), "from Q0 = 1 with bootstrap_terminal=True the holes keep "
+           "their value 1, so jumping in looks good and the greedy path should end in a hole "
+           f"(5, 7, 11 or 12); yours ends in {end}")
+
+
+def _success(q_learning, seed):
+    n = 2000
+    k = int(0.8 * n)
+    alpha = np.concatenate([np.linspace(0.2, 0.01, k), np.full(n - k, 0.01)])
+    env = _lake()
+    Q = _run(q_learning, env, n, alpha, 0.99, 0.2, seed, initial_value=1.0)
+    rate = tabular.evaluate(env, Q.argmax(axis=1), 10_000, seed=1000 + seed).success_rate
+    expect(rate >= 0.70, f"slippery 4x4 lake, 2,000 episodes, seed {seed}: the greedy policy "
+           f"of your Q reaches the goal in {rate:.1%} of 10,000 test episodes; at least 70% "
+           "is expected (the best possible within 100 steps is 74.4%). A right Q-learning "
+           "gets 73% here on every seed we tried")
+
+
+@EXERCISE.check("05.q_learning", points=2)
+def learns_the_slippery_lake(q_learning):
+    """slippery 4x4: greedy success of at least 0.70 after 2,000 episodes (seed 0)"""
+    _success(q_learning, 0)
+
+
+@EXERCISE.check("05.q_learning", points=3, hidden=True)
+def other_seeds_and_schedules(q_learning):
+    """the slippery lake on other seeds; the same table as the box with schedules"""
+    for seed in (1, 2):
+        _success(q_learning, seed)
+    _same_table(q_learning, {}, 40, np.linspace(0.5, 0.1, 40), 0.95, np.linspace(1, 0, 40),
+                11, "the slippery lake, alpha and epsilon one value per episode")
+    env = _lake(is_slippery=False, reward_schedule=(1, 0, -1), max_episode_steps=1)
+    Q = _run(q_learning, env, 200, 1.0, 0.5, 1.0, 4)
+    expect_table(Q[0], [-1.5, -1.0, -1.0, -1.5], "one-step time limit, gamma 0.5: Q[0]")
+
+
+# --- greedy_return: "is the reward Q[state, action]?" --------------------------------------------
+
+def _optimal_Q():
+    return dp.value_iteration(mdp.from_gymnasium(_lake(**SEED_LAKE)), 0.95, theta=1e-12).Q
+
+
+def _greedy_return(env, Q, gamma):
+    state, _ = env.reset(seed=0)
+    G, discount = 0.0, 1.0
+    while True:
+        state, reward, terminated, truncated, _ = env.step(int(np.argmax(Q[state])))
+        G += discount * reward
+        discount *= gamma
+        if terminated or truncated:
+            return G
+
+
+def _check_return(greedy_return, env_kwargs, Q, gamma, what, hint):
+    got = greedy_return(_lake(**env_kwargs), np.array(Q), gamma)
+    expect(got is not None, f"{what}: greedy_return returned None; return the number G")
+    want = _greedy_return(_lake(**env_kwargs), Q, gamma)
+    try:
+        value = float(np.asarray(got, dtype=float))
+    except (TypeError, ValueError):
+        expect(False, f"{what}: return one number, got {type(got).__name__}")
+    expect(np.isclose(value, want, atol=1e-9), f"{what}: you returned {number(value)}, "
+           f"expected {number(want)}. {hint}")
+
+
+@EXERCISE.check("05.greedy_return", points=1)
+def return_of_the_optimal_path(greedy_return):
+    """the optimal Q of the conversation's lake: its path is worth 0.7285, and so is Q[0].max()"""
+    _check_return(greedy_return, SEED_LAKE, _optimal_Q(), 0.95, "the conversation's lake with "
+                  "the optimal Q, gamma 0.95", "Follow argmax Q[state] from env.reset(seed=0) "
+                  "and add up gamma^t R_{t+1}: six steps of -0.01, -0.01, ..., +1")
+
+
+@EXERCISE.check("05.greedy_return", points=1)
+def a_table_is_not_the_rewards(greedy_return):
+    """a made-up table whose greedy policy walks into the wall: the time limit ends it"""
+    Q = np.zeros((16, 4))
+    Q[0, L] = 5.0   # a value that no reward sequence supports
+    _check_return(greedy_return, SEED_LAKE, Q, 0.95, "Q = 0 except Q[0, LEFT] = 5, gamma 0.95",
+                  "LEFT at the start bumps into the wall, reward -0.01, for ever: the episode "
+                  "is truncated after 100 steps, so G = -0.01 (1 + 0.95 + ... + 0.95^99). "
+                  "Simulate the episode with env.step (the rewards come from the "
+                  "environment, not from Q) and stop when terminated or truncated")
+
+
+@EXERCISE.check("05.greedy_return", points=2, hidden=True)
+def other_tables_and_discounts(greedy_return):
+    """other tables, discounts and time limits"""
+    Q = _optimal_Q()
+    _check_return(greedy_return, SEED_LAKE, Q, 0.5, "optimal Q, gamma 0.5", "")
+    _check_return(greedy_return, dict(is_slippery=False), Q, 1.0, "Gymnasium's rewards, "
+                  "gamma 1", "")
+    bad = np.zeros((16, 4))
+    bad[:, D] = 1.0
+    _check_return(greedy_return, SEED_LAKE, bad, 0.9, "always DOWN", "")
+    _check_return(greedy_return, dict(is_slippery=False, reward_schedule=(1, 0, -1),
+                                      max_episode_steps=7), np.zeros((16, 4)), 0.9,
+                  "a 7-step time limit", "")
