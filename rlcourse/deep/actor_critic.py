@@ -8,7 +8,10 @@ Two algorithms, from the textbook to the standard baseline:
       delta = R + gamma * v(S', w) - v(S, w)          (v(terminal) = 0)
 
   moves the critic, w <- w + alpha_w delta grad v(S, w), and the actor,
-  theta <- theta + alpha_theta I delta grad ln pi(A | S, theta), with I = gamma^t.
+  theta <- theta + alpha_theta I delta grad ln pi(A | S, theta), with I = gamma^t when
+  ``discount_actor=True``. The default, ``discount_actor=False``, keeps I = 1, as A2C and
+  most implementations do: with gamma = 0.99 the factor would all but stop the actor's
+  learning late in a long episode (unit 10 computes it).
 - `A2C`: advantage actor-critic (Mnih et al. 2016, the synchronous version) on a Gymnasium
   vector environment: `n_envs` copies step together for `n_steps` steps, then the n-step
   returns G_t = r_t + gamma r_{t+1} + ... + gamma^k V(s_{t+k}) give the advantages
