@@ -207,12 +207,16 @@ def load_file(path, required=()):
         from numpy.core.multiarray import _reconstruct
     allowed = [np.ndarray, np.dtype, _reconstruct]
     allowed += [type(np.dtype(t)) for t in ("float32", "float64", "int64", "int32", "bool")]
+    import warnings
+
     try:
-        with torch.serialization.safe_globals(allowed):
+        with torch.serialization.safe_globals(allowed), warnings.catch_warnings():
+            # a damaged file can look like pickle protocol 4; the error below names it
+            warnings.simplefilter("ignore", UserWarning)
             state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:
         text = str(error)
-        if "Weights only load failed" in text or "Unsupported global" in text:
+        if "Unsupported global" in text or "GLOBAL" in text:
             raise UsageError(f"{path} holds objects other than weights and numbers (loading "
                              "it would run code it contains); refused. Only load files "
                              "written by rlcourse, from a source you trust") from None
@@ -264,7 +268,9 @@ def load_policy(name_or_path, device="cpu"):
     """Load a trained policy: ``"fetchslide"`` (the shipped one) or a ``policy.pt`` path.
 
     A run folder of ``rlcourse train fetchslide`` also works (its ``policy.pt``), and so
-    does its ``checkpoint.pt``. Everything runs on the CPU; `device` must be ``"cpu"``.
+    does its ``checkpoint.pt``, of either algorithm (DDPG+HER or the elite method). Files
+    are read with `load_file`, which never runs code from a file. Everything runs on the
+    CPU; `device` must be ``"cpu"``.
     """
     from rlcourse.errors import UsageError
 
@@ -278,11 +284,10 @@ def load_policy(name_or_path, device="cpu"):
         path = Path(name_or_path)
         if path.is_dir():
             path = path / "policy.pt"
-    from rlcourse.deep.nets import load_checkpoint, mlp
-    import torch
+    from rlcourse.deep.nets import mlp
     from torch import nn
 
-    state = load_checkpoint(path, required=("kind",))
+    state = load_file(path, required=("kind",))
     if state["kind"] == "rlcourse-fetchslide-checkpoint":
         state = _policy_from_checkpoint(state)
     if state["kind"] != "rlcourse-fetchslide-policy":
@@ -304,10 +309,17 @@ def load_policy(name_or_path, device="cpu"):
 
 
 def _policy_from_checkpoint(state):
+    """The policy inside a training checkpoint: the HER actor or the elite policy network."""
+    from rlcourse.errors import UsageError
+
     agent = state["agent"]
+    actor = agent.get("actor", agent.get("policy"))
+    if actor is None:
+        raise UsageError(f"this {state.get('algo')!r} checkpoint holds no policy network "
+                         f"(keys {sorted(agent)})")
     return {"kind": "rlcourse-fetchslide-policy", "algo": state["algo"],
             "hidden": state["config"]["hidden"], "layers": state["config"]["layers"],
-            "actor": agent["actor"], "normalizer": agent.get("normalizer"),
+            "actor": actor, "normalizer": agent.get("normalizer"),
             "obs_clip": state["config"].get("obs_clip"), "steps": state["steps"],
             "train_seconds": state["train_seconds"]}
 

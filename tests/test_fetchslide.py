@@ -1,6 +1,8 @@
-"""FetchSlide helpers, load_policy, and the `train fetchslide` / `bench fetchslide` commands."""
+"""FetchSlide helpers, the shipped policy, and the `bench fetchslide` commands.
 
-import csv
+The trainer is tested in test_fetchslide_train.py, the file formats in test_fetchslide_files.py.
+"""
+
 import json
 import os
 
@@ -10,11 +12,9 @@ import torch
 
 import rlcourse
 from rlcourse.cli import main
-from rlcourse.deep.nets import load_checkpoint
 from rlcourse.fetchslide import (ENV_ID, SHIPPED, Normalizer, evaluate_policy, flatten_obs,
                                  load_policy, make_env, rendering_backend, sparse_reward,
                                  success)
-from rlcourse.train.fetchslide import export
 
 
 def test_env_matches_the_course_facts():
@@ -90,7 +90,7 @@ def test_shipped_policy_loads_and_acts_on_one_or_many_observations():
 def test_load_policy_errors_name_the_problem(tmp_path):
     from rlcourse.errors import UsageError
 
-    with pytest.raises(UsageError, match="no checkpoint"):
+    with pytest.raises(UsageError, match="no file"):
         load_policy(tmp_path / "missing.pt")
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(UsageError, match="cannot read"):
@@ -100,117 +100,6 @@ def test_load_policy_errors_name_the_problem(tmp_path):
         load_policy(tmp_path / "other.pt")
     with pytest.raises(ValueError, match="CPU"):
         load_policy("fetchslide", device="cuda")
-
-
-def train(*words):
-    return main(["train", "fetchslide", *map(str, words)])
-
-
-TINY = ["--steps", 200, "--workers", 0, "--eval-every", 100, "--eval-episodes", 2,
-        "--batch-size", 16, "--updates-per-cycle", 2, "--buffer-episodes", 10]
-
-
-def test_train_her_resumes_accumulating_steps_and_time(tmp_path, capsys):
-    out = tmp_path / "run"
-    assert train("--algo", "her", "--out", out, "--seed", 3, *TINY) == 0
-    state = load_checkpoint(out / "checkpoint.pt")
-    assert state["steps"] == 200 and state["agent"]["buffer"]["size"] == 4
-    rows = list(csv.DictReader((out / "eval.csv").open()))
-    assert [int(r["steps"]) for r in rows] == [100, 200]
-    first_seconds = state["train_seconds"]
-    # a fresh run into the same folder is refused, and nothing is overwritten
-    before = (out / "checkpoint.pt").read_bytes()
-    assert train("--algo", "her", "--out", out, *TINY) == 2
-    assert "--resume" in capsys.readouterr().err
-    assert (out / "checkpoint.pt").read_bytes() == before
-    # options that differ from the checkpoint are refused
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 300,
-                 "--batch-size", 32) == 2
-    assert "batch-size" in capsys.readouterr().err
-    assert train("--algo", "elite", "--out", out, "--resume", "--steps", 300) == 2
-    assert "--algo her" in capsys.readouterr().err
-    # resuming continues the same run
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 300) == 0
-    state = load_checkpoint(out / "checkpoint.pt")
-    assert state["steps"] == 300 and state["agent"]["buffer"]["size"] == 6
-    assert state["train_seconds"] > first_seconds
-    assert len(state["commands"]) == 2 and "--resume" in state["commands"][1]["argv"]
-    assert [int(r["steps"]) for r in csv.DictReader((out / "eval.csv").open())] == [
-        100, 200, 300]
-    policy = load_policy(out)
-    assert policy.info["steps"] == 300
-    assert load_policy(out / "checkpoint.pt").info["steps"] == 300
-    # one snapshot per periodic evaluation, which export chooses from on other seeds
-    snapshots = sorted(p.name for p in (out / "snapshots").iterdir())
-    assert snapshots == ["policy_000000100.pt", "policy_000000200.pt", "policy_000000300.pt"]
-    record = export(out, tmp_path / "shipped", episodes=2, select_seed_start=50, refine=2,
-                    refine_episodes=2)
-    assert set(record["selection"]) == {"policy.pt", "best_policy.pt",
-                                        *("snapshots/" + n for n in snapshots)}
-    assert record["exported_from"] in record["refined"] and len(record["refined"]) == 2
-    assert record["refined_seeds"] == [50, 53]
-    assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
-    assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
-    record = export(out, tmp_path / "top", episodes=2, select_seed_start=50, max_snapshots=1,
-                    refine_episodes=2)
-    assert len([n for n in record["selection"] if n.startswith("snapshots/")]) == 1
-
-
-def test_train_saves_and_explains_when_the_collector_dies(tmp_path, capsys, monkeypatch):
-    from rlcourse.deep import her
-
-    class Dies(her.InlineCollector):
-        calls = 0
-
-        def result(self):
-            Dies.calls += 1
-            if Dies.calls > 1:
-                raise EOFError
-            return super().result()
-
-    monkeypatch.setattr(her, "make_collector", lambda workers, n: Dies(n))
-    out = tmp_path / "run"
-    assert train("--algo", "her", "--out", out, *TINY) == 2
-    assert "collecting process died at 100 steps" in capsys.readouterr().err
-    assert load_checkpoint(out / "checkpoint.pt")["steps"] == 100
-    monkeypatch.undo()
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
-    assert load_checkpoint(out / "checkpoint.pt")["steps"] == 200
-
-
-def test_train_refuses_bad_arguments_and_bad_checkpoints(tmp_path, capsys):
-    assert train("--algo", "her", "--out", tmp_path / "a", "--steps", 0) == 2
-    assert "--steps must be positive" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "b", "--steps", 10, "--resume") == 2
-    assert "no checkpoint" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "c", "--steps", 10,
-                 "--gamma", 1.5) == 2
-    assert "gamma" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "d", "--steps", 10, "--threads", 0) == 2
-    assert "--threads must be positive" in capsys.readouterr().err
-    broken = tmp_path / "broken"
-    broken.mkdir()
-    (broken / "checkpoint.pt").write_bytes(b"\x80\x04truncated")
-    assert train("--algo", "her", "--out", broken, "--steps", 10, "--resume") == 2
-    assert "cannot read" in capsys.readouterr().err
-    assert (broken / "checkpoint.pt").read_bytes() == b"\x80\x04truncated"
-    (tmp_path / "file").write_text("x")
-    assert train("--algo", "her", "--out", tmp_path / "file", "--steps", 10) == 2
-    assert "is a file" in capsys.readouterr().err
-
-
-def test_train_elite_runs_and_resumes(tmp_path):
-    out = tmp_path / "elite"
-    words = ["--algo", "elite", "--out", out, "--trajectories", 4, "--random-iterations", 1,
-             "--max-episode-steps", 50, "--eval-every", 200, "--eval-episodes", 2]
-    assert train(*words, "--steps", 400) == 0
-    state = load_checkpoint(out / "checkpoint.pt")
-    assert state["steps"] == 400 and state["agent"]["iteration"] == 2
-    assert train("--algo", "elite", "--out", out, "--resume", "--steps", 600,
-                 "--forget-on-resume") == 0
-    state = load_checkpoint(out / "checkpoint.pt")
-    assert state["agent"]["iteration"] == 3 and state["commands"][1]["forget_on_resume"]
-    assert load_policy(out).info["algo"] == "elite"
 
 
 def test_bench_prints_one_json_line(tmp_path, capsys):
@@ -231,6 +120,8 @@ def test_speed_bench_times_the_parts_and_a_layout(tmp_path, capsys):
     assert all(value > 0 for value in parts.values())
     row = fetchslide_speed.time_layout(400, 1, 1, 4, tmp_path)
     assert row["steps"] == 400 and row["updates"] == 2 * 40 and row["steps_per_second"] > 0
+    # what the layouts differ in: 80 updates of 256 samples for 400 steps
+    assert row["updates_per_step"] == 0.2 and row["replayed_samples_per_step"] == 51.2
     assert main(["bench", "fetchslide-speed", "--steps", "10", "--json"]) == 2
     assert "at least 1000" in capsys.readouterr().err
     assert main(["bench", "fetchslide-speed", "--save", "x.csv", "--json"]) == 2

@@ -5,8 +5,9 @@
 Runs the policy deterministically (no exploration noise) on the episodes that
 ``env.reset(seed=s)`` starts for s = S .. S + episodes - 1, ten environments in lockstep, and
 reports the success rate (puck within 5 cm of the goal at the last of the 50 steps), the
-mean final puck-goal distance in metres, and the seconds it took. The target for the shipped
-policy is a success rate of at least 0.8.
+mean final puck-goal distance in metres, and the seconds it took. Policies of either
+algorithm load (a ``policy.pt``, or the ``checkpoint.pt`` of a HER or an elite run), and no
+file is unpickled beyond weights and numbers.
 """
 
 import sys
@@ -45,6 +46,7 @@ def run(args):
     result = evaluate_policy(policy, args.episodes, args.seed_start)
     seconds = time.perf_counter() - start
     return {"policy": str(policy.info.get("path", args.checkpoint)),
+            "algo": policy.info.get("algo"),
             "episodes": args.episodes, "seed_start": args.seed_start,
             "success_rate": float(result["success"].mean()),
             "mean_final_distance": round(float(result["final_distance"].mean()), 4),

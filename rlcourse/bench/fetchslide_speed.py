@@ -12,8 +12,11 @@ Two measurements, on an otherwise idle machine:
   torch threads (``--threads 2``), and 4 episodes per cycle instead of 2.
 
 The last line with ``--json`` holds, per layout, environment steps and gradient updates per
-second of training time. The unit-11 notebook shows the saved result and the choice of the
-shipped run's layout that it supports.
+second of training time, and beside them what the layouts differ in: gradient updates per
+environment step and replayed (sampled) transitions per environment step. Throughput alone
+does not rank layouts: 4 episodes per cycle collects twice the data of 2 at the same
+updates per second, so it replays each transition half as often; which learns faster is a
+question for learning curves at equal training time, not for this benchmark.
 """
 
 import json
@@ -77,7 +80,8 @@ def time_parts(repeats=200):
 
 def time_layout(steps, workers, threads, episodes_per_cycle, folder):
     """One fresh training run; its training time (wall and CPU) from its checkpoint."""
-    from rlcourse.deep.nets import load_checkpoint
+    from rlcourse.deep.her import HERConfig
+    from rlcourse.fetchslide import load_file
 
     out = Path(folder) / f"w{workers}-t{threads}-e{episodes_per_cycle}"
     command = [sys.executable, "-c", "from rlcourse.cli import main; raise SystemExit(main())",
@@ -88,14 +92,18 @@ def time_layout(steps, workers, threads, episodes_per_cycle, folder):
     finished = subprocess.run(command, env=environment, capture_output=True, text=True)
     if finished.returncode != 0:
         raise RuntimeError(f"training run {' '.join(command[3:])} failed:\n{finished.stderr}")
-    state = load_checkpoint(out / "checkpoint.pt", required=("steps", "train_seconds"))
+    state = load_file(out / "checkpoint.pt", required=("steps", "train_seconds"))
     seconds = float(state["train_seconds"])
+    batch = int(state["config"].get("batch_size", HERConfig().batch_size))
+    updates = int(state["agent"]["updates"])
     return {"workers": workers, "threads": threads, "episodes_per_cycle": episodes_per_cycle,
             "steps": int(state["steps"]), "updates": int(state["agent"]["updates"]),
             "train_seconds": round(seconds, 1),
             "cpu_seconds_training_process": round(float(state["cpu_seconds"]), 1),
             "steps_per_second": round(state["steps"] / seconds, 1),
-            "updates_per_second": round(state["agent"]["updates"] / seconds, 1)}
+            "updates_per_second": round(updates / seconds, 1),
+            "updates_per_step": round(updates / state["steps"], 4),
+            "replayed_samples_per_step": round(updates * batch / state["steps"], 1)}
 
 
 def run(args):

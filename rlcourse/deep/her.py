@@ -56,6 +56,8 @@ class HERConfig:
     norm_clip: float = 5.0
     obs_clip: float = 200.0
     td3: bool = False
+    n_critics: int = 1                     # TD3 uses 2; more: a REDQ-style ensemble
+    layer_norm: bool = False               # layer normalisation in the critics
     target_noise: float = 0.2
     target_noise_clip: float = 0.5
     policy_delay: int = 2
@@ -211,44 +213,83 @@ def critic_loss(q_values, targets):
     return (q_values - targets.detach()).pow(2).mean()
 
 
+def make_critic_ln(hidden=256, layers=3):
+    """A critic with layer normalisation after each hidden linear layer (Ba et al. 2016),
+    which keeps an ensemble's value estimates stable at many updates per step (DroQ,
+    Hiraoka et al. 2022)."""
+    modules, size = [], INPUT_SIZE + ACTION_SIZE
+    for _ in range(layers):
+        modules += [nn.Linear(size, hidden), nn.LayerNorm(hidden), nn.ReLU()]
+        size = hidden
+    modules.append(nn.Linear(size, 1))
+    return nn.Sequential(*modules)
+
+
+def _critic_name(i):
+    return "critic" if i == 0 else f"critic{i + 1}"
+
+
 class HERAgent:
-    """DDPG+HER (or TD3+HER with ``config.td3``): networks, optimizers, normaliser, buffer."""
+    """DDPG+HER (or TD3+HER with ``config.td3``): networks, optimizers, normaliser, buffer.
+
+    The verbs of the course's other agents: `learn` (train for some environment steps),
+    `predict` (an action for an observation), `save` and `load`. One training cycle is
+    `cycle`; `rlcourse train fetchslide` runs the same `cycle` with its collector, clock and
+    checkpoints around it.
+
+    ``config.n_critics`` critics (TD3: at least 2): the target is the minimum over all of
+    them (TD3) or, for more than two, over a random pair (REDQ, Chen et al. 2021); the actor
+    climbs their mean. ``config.layer_norm`` puts layer normalisation into the critics.
+    """
+
+    KIND = "rlcourse-her-agent"
 
     def __init__(self, config=None, seed=0):
         self.config = config or HERConfig()
         c = self.config
+        self.seed = int(seed)
         torch.manual_seed(seed)
+        n = max(int(c.n_critics), 2 if c.td3 else 1)
+        make_q = make_critic_ln if c.layer_norm else make_critic
         self.actor = make_actor(c.hidden, c.layers)
-        self.critic = make_critic(c.hidden, c.layers)
-        self.critic2 = make_critic(c.hidden, c.layers) if c.td3 else None
+        self.critics = [make_q(c.hidden, c.layers) for _ in range(n)]
         self.actor_target = make_actor(c.hidden, c.layers)
-        self.critic_target = make_critic(c.hidden, c.layers)
+        self.critic_targets = [make_q(c.hidden, c.layers) for _ in range(n)]
         self.actor_target.load_state_dict(self.actor.state_dict())
-        self.critic_target.load_state_dict(self.critic.state_dict())
-        critic_params = list(self.critic.parameters())
-        if c.td3:
-            self.critic2_target = make_critic(c.hidden, c.layers)
-            self.critic2_target.load_state_dict(self.critic2.state_dict())
-            critic_params += list(self.critic2.parameters())
-        for net in self._targets():
-            net.requires_grad_(False)
+        for q, q_target in zip(self.critics, self.critic_targets):
+            q_target.load_state_dict(q.state_dict())
+            q_target.requires_grad_(False)
+        self.actor_target.requires_grad_(False)
         # foreach: one fused kernel per step instead of a loop over tensors (faster on CPU).
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr,
                                                 foreach=True)
-        self.critic_optimizer = torch.optim.Adam(critic_params, lr=c.critic_lr, foreach=True)
+        self.critic_optimizer = torch.optim.Adam(
+            [p for q in self.critics for p in q.parameters()], lr=c.critic_lr, foreach=True)
         self.normalizer = Normalizer(INPUT_SIZE, clip=c.norm_clip)
         self.buffer = HERBuffer(c.buffer_episodes, EPISODE_STEPS, c.replay_k)
         self.updates = 0
+        self.num_timesteps = 0
+        self.episodes = 0
 
-    def _targets(self):
-        nets = [self.actor_target, self.critic_target]
-        return nets + ([self.critic2_target] if self.config.td3 else [])
+    # the first critic (and the second, TD3's twin) under their usual names
+    @property
+    def critic(self):
+        return self.critics[0]
+
+    @property
+    def critic_target(self):
+        return self.critic_targets[0]
+
+    @property
+    def critic2(self):
+        return self.critics[1] if len(self.critics) > 1 else None
+
+    @property
+    def critic2_target(self):
+        return self.critic_targets[1] if len(self.critics) > 1 else None
 
     def _pairs(self):
-        pairs = [(self.actor, self.actor_target), (self.critic, self.critic_target)]
-        if self.config.td3:
-            pairs.append((self.critic2, self.critic2_target))
-        return pairs
+        return [(self.actor, self.actor_target)] + list(zip(self.critics, self.critic_targets))
 
     # inputs
     def preprocess(self, obs, goals):
@@ -275,6 +316,22 @@ class HERAgent:
                                                                self.config.obs_clip)))
         return self.actor(x).numpy()
 
+    def predict(self, obs, deterministic=True, rng=None):
+        """The action for one observation dictionary (or a dictionary of batches) and
+        ``None`` (the signature of the course's other agents).
+
+        Deterministic: the actor's ``pi(s, g)``. Otherwise the exploration of training:
+        with probability ``random_eps`` a uniform action, else ``pi + N(0, noise_eps)``.
+        """
+        x = flatten_obs(obs)
+        single = x.ndim == 1
+        actions = self.act_flat(x[None] if single else x)
+        if not deterministic:
+            rng = np.random.default_rng() if rng is None else rng
+            actions = exploratory(actions, rng, self.config.random_eps,
+                                  self.config.noise_eps)
+        return (actions[0] if single else actions), None
+
     def policy_weights(self):
         """What a collector needs to act: numpy actor layers and normaliser statistics."""
         return {"layers": ActorWeights(self.actor).layers, "mean": self.normalizer.mean.copy(),
@@ -297,15 +354,16 @@ class HERAgent:
                                                                        c.target_noise_clip)
                 a2 = (a2 + noise).clamp(-1.0, 1.0)
             xa2 = torch.cat([x2, a2], dim=1)
-            next_q = self.critic_target(xa2)
-            if c.td3:
-                next_q = torch.min(next_q, self.critic2_target(xa2))
+            targets = self.critic_targets
+            if len(targets) > 2:             # REDQ: the minimum over a random pair
+                pick = rng.choice(len(targets), 2, replace=False)
+                targets = [targets[i] for i in pick]
+            next_q = targets[0](xa2)
+            for q_target in targets[1:]:
+                next_q = torch.min(next_q, q_target(xa2))
             y = critic_targets(r, next_q, c.gamma)
         xa = torch.cat([x, a], dim=1)
-        q = self.critic(xa)
-        loss_q = critic_loss(q, y)
-        if c.td3:
-            loss_q = loss_q + critic_loss(self.critic2(xa), y)
+        loss_q = sum(critic_loss(q(xa), y) for q in self.critics)
         self.critic_optimizer.zero_grad(set_to_none=True)
         loss_q.backward()
         self.critic_optimizer.step()
@@ -313,12 +371,17 @@ class HERAgent:
         loss_pi = None
         if not c.td3 or self.updates % c.policy_delay == 0:
             pi = self.actor(x)
-            self.critic.requires_grad_(False)
-            loss_pi = actor_loss(self.critic(torch.cat([x, pi], dim=1)), pi, c.action_l2)
+            xpi = torch.cat([x, pi], dim=1)
+            for q in self.critics:
+                q.requires_grad_(False)
+            q_pi = (self.critic(xpi) if len(self.critics) == 1 or c.td3
+                    else torch.stack([q(xpi) for q in self.critics]).mean(0))
+            loss_pi = actor_loss(q_pi, pi, c.action_l2)
             self.actor_optimizer.zero_grad(set_to_none=True)
             loss_pi.backward()
             self.actor_optimizer.step()
-            self.critic.requires_grad_(True)
+            for q in self.critics:
+                q.requires_grad_(True)
         return loss_q.item(), (None if loss_pi is None else loss_pi.item())
 
     @torch.no_grad()
@@ -329,33 +392,109 @@ class HERAgent:
             for p, p_target in zip(net.parameters(), target.parameters()):
                 p_target.mul_(tau).add_(p, alpha=1.0 - tau)
 
+    def cycle(self, episodes, rng):
+        """One cycle of DDPG+HER on newly collected `episodes` (the notebook's box, lines 5-9):
+        store them, update the normaliser, `updates_per_cycle` gradient steps on relabelled
+        minibatches, then move the target networks. Returns the last ``(critic loss, actor
+        loss)`` (the actor's None when TD3 delayed it)."""
+        for episode in episodes:
+            self.buffer.store(episode)
+        self.update_normalizer(episodes, rng)
+        losses = (float("nan"), None)
+        for _ in range(self.config.updates_per_cycle):
+            losses = self.update(rng)
+        self.update_targets()
+        self.num_timesteps += len(episodes) * EPISODE_STEPS
+        self.episodes += len(episodes)
+        return losses
+
+    def learn(self, total_timesteps, callback=None, progress_bar=False, envs=None):
+        """Train for `total_timesteps` more environment steps in this process; returns self.
+
+        Each cycle collects ``episodes_per_cycle`` exploring episodes with the current actor
+        (`collect_episodes`, seeded from the agent's seed and its episode count) and runs
+        `cycle` on them. `callback(agent)`, if given, runs after every cycle; returning
+        False stops. For long runs with checkpoints use ``rlcourse train fetchslide``.
+        """
+        if int(total_timesteps) < 1:
+            raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps}")
+        from rlcourse.progress import progress
+
+        c = self.config
+        envs = envs or _make_collect_envs(c.episodes_per_cycle)
+        rng = np.random.default_rng([self.seed, self.episodes])
+        end = self.num_timesteps + int(total_timesteps)
+        bar = progress(total=int(total_timesteps), desc="DDPG+HER", disable=not progress_bar)
+        while self.num_timesteps < end:
+            seeds = rng.integers(0, 2**31 - 1, c.episodes_per_cycle)
+            episodes = collect_episodes(envs, self.policy_weights(), seeds, rng,
+                                        c.random_eps, c.noise_eps)
+            self.cycle(episodes, rng)
+            bar.update(len(episodes) * EPISODE_STEPS)
+            if callback is not None and callback(self) is False:
+                break
+        bar.close()
+        return self
+
     # saving
     def state_dict(self, with_buffer=True):
         state = {"config": self.config.to_dict(), "actor": self.actor.state_dict(),
-                 "critic": self.critic.state_dict(),
                  "actor_target": self.actor_target.state_dict(),
-                 "critic_target": self.critic_target.state_dict(),
                  "actor_optimizer": self.actor_optimizer.state_dict(),
                  "critic_optimizer": self.critic_optimizer.state_dict(),
-                 "normalizer": self.normalizer.state_dict(), "updates": self.updates}
-        if self.config.td3:
-            state["critic2"] = self.critic2.state_dict()
-            state["critic2_target"] = self.critic2_target.state_dict()
+                 "normalizer": self.normalizer.state_dict(), "updates": self.updates,
+                 "num_timesteps": self.num_timesteps, "episodes": self.episodes}
+        for i, (q, q_target) in enumerate(zip(self.critics, self.critic_targets)):
+            state[_critic_name(i)] = q.state_dict()
+            state[_critic_name(i) + "_target"] = q_target.state_dict()
         if with_buffer:
             state["buffer"] = self.buffer.state_dict()
         return state
 
     def load_state_dict(self, state):
-        for name in ("actor", "critic", "actor_target", "critic_target", "actor_optimizer",
-                     "critic_optimizer"):
-            getattr(self, name).load_state_dict(state[name])
-        if self.config.td3:
-            self.critic2.load_state_dict(state["critic2"])
-            self.critic2_target.load_state_dict(state["critic2_target"])
+        self.actor.load_state_dict(state["actor"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        for i, (q, q_target) in enumerate(zip(self.critics, self.critic_targets)):
+            q.load_state_dict(state[_critic_name(i)])
+            q_target.load_state_dict(state[_critic_name(i) + "_target"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.normalizer.load_state_dict(state["normalizer"])
         self.updates = int(state["updates"])
+        self.num_timesteps = int(state.get("num_timesteps", 0))
+        self.episodes = int(state.get("episodes", 0))
         if "buffer" in state:
             self.buffer.load_state_dict(state["buffer"])
+
+    def save(self, path, with_buffer=False):
+        """Save the agent (networks, optimizers, normaliser, counters; the replay buffer
+        only with `with_buffer`) to a file that `load` reads without running code."""
+        from rlcourse.fetchslide import save_file
+
+        return save_file(path, kind=self.KIND, seed=self.seed,
+                         agent=self.state_dict(with_buffer=with_buffer))
+
+    @classmethod
+    def load(cls, path):
+        """An agent from `save`: it can `predict` at once and `learn` on."""
+        from rlcourse.errors import UsageError
+        from rlcourse.fetchslide import load_file
+
+        state = load_file(path, required=("kind", "agent"))
+        if state["kind"] != cls.KIND:
+            raise UsageError(f"{path} holds a {state['kind']!r} file, not a saved HERAgent")
+        agent = cls(HERConfig(**state["agent"]["config"]), seed=int(state["seed"]))
+        agent.load_state_dict(state["agent"])
+        return agent
+
+
+def exploratory(actions, rng, random_eps=0.3, noise_eps=0.2):
+    """Exploration of DDPG+HER: Gaussian noise on the actor's actions, clipped to [-1, 1],
+    and with probability `random_eps` a uniformly random action instead."""
+    u = np.clip(actions + noise_eps * rng.standard_normal(actions.shape), -1.0, 1.0)
+    random = rng.random(len(u)) < random_eps
+    u[random] = rng.uniform(-1.0, 1.0, (int(random.sum()), actions.shape[-1]))
+    return u.astype(np.float32)
 
 
 # --- acting -----------------------------------------------------------------------------------
@@ -412,9 +551,7 @@ def collect_episodes(envs, weights, seeds, rng, random_eps=0.3, noise_eps=0.2,
         else:
             u = policy.act_flat(np.concatenate([o_batch, g_batch], axis=1))
             if explore:
-                u = np.clip(u + noise_eps * rng.standard_normal(u.shape), -1.0, 1.0)
-                random = rng.random(n) < random_eps
-                u[random] = rng.uniform(-1.0, 1.0, (int(random.sum()), ACTION_SIZE))
+                u = exploratory(u, rng, random_eps, noise_eps)
         actions[:, t] = u
         for i, env in enumerate(envs):
             current[i], _, _, _, info = env.step(actions[i, t])
@@ -462,6 +599,11 @@ _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS
 
 
 def _collector_main(connection, n_envs):
+    import signal
+
+    # Ctrl-C reaches the whole process group: the training process saves and stops the
+    # collector itself, so the collector ignores it (no second traceback).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     envs = _make_collect_envs(n_envs)
     connection.send("ready")
     while True:

@@ -1,0 +1,10 @@
+"""The parts of ``rlcourse train fetchslide`` (the command itself is `rlcourse.train.fetchslide`).
+
+* `options`: the command line, its checks, and the command a run records;
+* `runfolder`: the run folder and its checkpoints (what a fresh run refuses, what a resumed
+  run restores, leftover temporary files);
+* `results`: the CSV logs and the package versions a result records;
+* `loop`: the one training loop (clock, evaluations, checkpoints, stops) and the two
+  algorithms it drives, DDPG+HER and the student report's elite method;
+* `export`: shipping a finished run into ``rlcourse/data/fetchslide``.
+"""

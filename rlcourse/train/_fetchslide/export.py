@@ -1,0 +1,122 @@
+"""Shipping a finished FetchSlide run into ``rlcourse/data/fetchslide`` (the only way data
+gets there: ``rlcourse train fetchslide`` refuses to train into the package)."""
+
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rlcourse.errors import UsageError
+from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, ITERATION_FIELDS,
+                                                versions, write_rows)
+from rlcourse.train._fetchslide.runfolder import CHECKPOINT, SNAPSHOTS
+
+
+def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_000,
+           elite_run=None, max_snapshots=None, refine=5, refine_episodes=400, command=None):
+    """Ship the best policy of the HER run in `run_dir` into `dest` (rlcourse/data/fetchslide).
+
+    The candidates are the run's latest ``policy.pt``, its ``best_policy.pt`` (best on the
+    periodic evaluation) and the policies in ``snapshots/`` (the `max_snapshots` best by
+    their periodic evaluation, when given). Each is scored on `episodes` episodes seeded from
+    `select_seed_start`; the `refine` best are scored again on `refine_episodes` further
+    seeds (one 100-episode score is uncertain by about +-0.05, too much to rank 40 policies
+    by), and the one with the most successes in all its episodes is shipped, then evaluated
+    on the reported seeds ``seed_start .. seed_start + episodes - 1`` (seeds not used to
+    choose it, so the reported number carries no selection bias). Writes ``policy.pt``
+    (actor and normaliser only), ``policy.json`` (the training and export commands, steps,
+    time, versions, the evaluation and its seeds) and ``her_eval.csv``; with `elite_run`,
+    also `export_elite`'s files for it.
+    """
+    from rlcourse.fetchslide import evaluate_policy, load_file, load_policy, save_file
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
+    if state["algo"] != "her":
+        raise UsageError(f"{run_dir} is a run of --algo {state['algo']}: export ships a HER "
+                         "policy; use export_elite (--name) for an elite run's record")
+    names = [n for n in ("policy.pt", "best_policy.pt") if (run_dir / n).is_file()]
+    snapshots = sorted((run_dir / SNAPSHOTS).glob("*.pt"))
+    if max_snapshots is not None:
+        def periodic(path):
+            return float(load_policy(path).info.get("eval_success", -1.0))
+        snapshots = sorted(snapshots, key=periodic, reverse=True)[:max_snapshots]
+    names += [f"{SNAPSHOTS}/{path.name}" for path in snapshots]
+    candidates = {}
+    for name in names:
+        policy = load_policy(run_dir / name)
+        chosen = evaluate_policy(policy, episodes, select_seed_start)
+        candidates[name] = (float(chosen["success"].mean()), policy)
+        print(f"{name}: steps {policy.info.get('steps')}, success "
+              f"{candidates[name][0]:.2f} on seeds {select_seed_start}..", file=sys.stderr)
+    ranked = sorted(candidates, key=lambda n: candidates[n][0], reverse=True)[:refine]
+    refined = {}
+    for n in ranked:
+        more = evaluate_policy(candidates[n][1], refine_episodes, select_seed_start + episodes)
+        refined[n] = (candidates[n][0] * episodes + float(more["success"].sum())) / (
+            episodes + refine_episodes)
+        print(f"{n}: success {refined[n]:.3f} on {episodes + refine_episodes} episodes",
+              file=sys.stderr)
+    name = max(refined, key=refined.get)
+    policy = candidates[name][1]
+    result = evaluate_policy(policy, episodes, seed_start)
+    dest.mkdir(parents=True, exist_ok=True)
+    shipped = load_file(run_dir / name)
+    save_file(dest / "policy.pt", **shipped)
+    record = {
+        "policy": "policy.pt", "algo": state["algo"], "config": state["config"],
+        "commands": state["commands"], "export_command": command,
+        "run_folder": str(run_dir), "exported_from": name,
+        "policy_steps": int(shipped["steps"]),
+        "policy_train_seconds": round(float(shipped["train_seconds"]), 1),
+        "run_steps_at_export": int(state["steps"]),
+        "run_train_seconds_at_export": round(float(state["train_seconds"]), 1),
+        "run_cpu_seconds_at_export": round(float(state.get("cpu_seconds", 0.0)), 1),
+        "selection": {n: round(candidates[n][0], 4) for n in candidates},
+        "selection_steps": {n: candidates[n][1].info.get("steps") for n in candidates},
+        "selection_seeds": [select_seed_start, select_seed_start + episodes - 1],
+        "refined": {n: round(refined[n], 4) for n in refined},
+        "refined_seeds": [select_seed_start, select_seed_start + episodes + refine_episodes - 1],
+        "evaluation": {"episodes": episodes, "seeds": result["seeds"].tolist(),
+                       "success_rate": float(result["success"].mean()),
+                       "mean_final_distance": round(float(result["final_distance"].mean()), 4),
+                       "success": result["success"].astype(int).tolist(),
+                       "final_distance": np.round(result["final_distance"], 4).tolist(),
+                       "puck_moved": np.round(np.linalg.norm(result["final"] - result["start"],
+                                                             axis=1), 4).tolist()},
+        "versions": versions(),
+        "exported": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    (dest / "policy.json").write_text(json.dumps(record, indent=1) + "\n")
+    shutil.copyfile(run_dir / EVAL_CSV, dest / "her_eval.csv")
+    if elite_run is not None:
+        export_elite(elite_run, dest)
+    return record
+
+
+def export_elite(run_dir, dest, name="elite", command=None):
+    """Ship the record of the elite run in `run_dir`: ``NAME_eval.csv`` (the periodic
+    evaluations), ``NAME_iterations.csv`` (every iteration) and ``NAME.json`` (commands,
+    configuration, steps, iterations, training and CPU time, versions), all from its
+    checkpoint, so that the three agree even while the run goes on."""
+    from rlcourse.fetchslide import load_file
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "agent"))
+    if state["algo"] != "elite":
+        raise UsageError(f"{run_dir} is a run of --algo {state['algo']}, not an elite run")
+    dest.mkdir(parents=True, exist_ok=True)
+    write_rows(dest / f"{name}_eval.csv", state["history"], ELITE_EVAL_FIELDS)
+    write_rows(dest / f"{name}_iterations.csv", state.get("iterations", []), ITERATION_FIELDS)
+    record = {"algo": "elite", "config": state["config"], "commands": state["commands"],
+              "export_command": command, "run_folder": str(run_dir),
+              "steps": int(state["steps"]), "iterations": int(state["agent"]["iteration"]),
+              "train_seconds": round(float(state["train_seconds"]), 1),
+              "cpu_seconds": round(float(state.get("cpu_seconds", 0.0)), 1),
+              "versions": state.get("versions"),
+              "exported": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    (dest / f"{name}.json").write_text(json.dumps(record, indent=1) + "\n")
+    return record

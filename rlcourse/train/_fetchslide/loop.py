@@ -1,0 +1,460 @@
+"""The one training loop of ``rlcourse train fetchslide`` and the two algorithms it drives.
+
+`train_loop` owns what both methods share: the clock (training and CPU time accumulate
+across resumed sessions), the stops (--steps or --iterations reached, --max-minutes, SIGTERM,
+Ctrl-C), the periodic evaluation on fixed seeds, the checkpoints (at the start, then every
+few minutes, and at the end) and the progress bar. An algorithm (`HerRun`, `EliteRun`) says
+what one round is (a DDPG+HER cycle; an elite iteration), how it evaluates and what it saves.
+"""
+
+import json
+import shutil
+import signal
+import sys
+import time
+
+import numpy as np
+
+from rlcourse.errors import UsageError
+from rlcourse.fetchslide import EPISODE_STEPS
+from rlcourse.train._fetchslide import options as opts
+from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, HER_EVAL_FIELDS,
+                                                ITERATION_CSV, ITERATION_FIELDS, versions,
+                                                write_rows)
+from rlcourse.train._fetchslide.runfolder import (CHECKPOINT, KEPT, KIND, SNAPSHOTS,
+                                                  policy_state, restore)
+
+EVAL_SEED_START = 1_000_000     # evaluation seeds, far from the benchmark's usual 0 .. 99
+COLLECTOR_DIED = "the collecting process died"
+
+
+class CollectorDied(Exception):
+    """The episode-collecting process is gone (killed, out of memory)."""
+
+
+class Stop:
+    """Turns SIGTERM into a clean stop (a last checkpoint), like Ctrl-C."""
+
+    def __init__(self):
+        self.requested = False
+        self.previous = None
+
+    def __enter__(self):
+        try:
+            self.previous = signal.signal(signal.SIGTERM, self._handler)
+        except ValueError:          # not the main thread
+            self.previous = None
+        return self
+
+    def _handler(self, signum, frame):
+        self.requested = True
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+
+
+def evaluate(policy_fn, seeds, envs=None, steps=None):
+    """Deterministic episodes from ``reset(seed=s)``, `len(envs)` at a time (lockstep).
+
+    `policy_fn` maps a batch of 28 flat inputs (n, 28) to actions (n, 4). Each episode runs
+    `steps` steps (default 50, the standard episode). Returns the per-episode success (0/1
+    at the last step), the final puck-goal distance (m) and whether the puck was within
+    5 cm of the goal at any step.
+    """
+    from rlcourse.fetchslide import flatten_obs, make_env
+
+    envs = envs or [make_env().unwrapped for _ in range(10)]
+    horizon = EPISODE_STEPS if steps is None else int(steps)
+    successes, distances, reached = [], [], []
+    for start in range(0, len(seeds), len(envs)):
+        chunk = seeds[start:start + len(envs)]
+        current = [env.reset(seed=int(s))[0] for env, s in zip(envs, chunk)]
+        infos = [None] * len(chunk)
+        ever = np.zeros(len(chunk), bool)
+        for _ in range(horizon):
+            x = np.stack([flatten_obs(o) for o in current])
+            actions = np.asarray(policy_fn(x), dtype=np.float32)
+            for i in range(len(chunk)):
+                current[i], _, _, _, infos[i] = envs[i].step(actions[i])
+                ever[i] |= bool(infos[i]["is_success"])
+        for o, info in zip(current, infos):
+            successes.append(float(info["is_success"]))
+            distances.append(float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"])))
+        reached += ever.tolist()
+    return np.array(successes), np.array(distances), np.array(reached, float)
+
+
+def time_left(steps, target, seconds_this_session, steps_this_session, train_seconds, limit):
+    """Seconds left: until `target` steps at this session's rate, or until the time `limit`."""
+    left = float("inf")
+    if steps_this_session > 0:
+        left = (target - steps) * seconds_this_session / steps_this_session
+    if limit is not None:
+        left = min(left, limit - train_seconds)
+    return max(0.0, left)
+
+
+def format_seconds(seconds):
+    if seconds == float("inf"):
+        return "?"
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+def _new_run(seed, settings):
+    return {"seed": seed, "steps": 0, "episodes": 0, "train_seconds": 0.0, "cpu_seconds": 0.0,
+            "history": [], "commands": [], "best_success": -1.0, "settings": settings}
+
+
+def _resumed_run(state, keys):
+    return {k: state[k] for k in ("seed", "steps", "episodes", "train_seconds", "cpu_seconds",
+                                  "history", "commands", "best_success", "settings", *keys)
+            if k in state}
+
+
+def train_loop(algorithm, args, out, stop):
+    """Run `algorithm` until its budget, a time limit or a stop; returns the run's summary."""
+    from rlcourse.fetchslide import save_file
+    from rlcourse.progress import progress
+
+    run, target = algorithm.run, algorithm.target
+    settings = run["settings"]
+    for name in ("eval_every", "eval_episodes"):
+        if getattr(args, name) is not None:
+            settings[name] = getattr(args, name)
+    run["commands"].append({"argv": opts.command_line(args), "started_steps": run["steps"],
+                            "forget_on_resume": bool(getattr(args, "forget_on_resume", False)),
+                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+    out.mkdir(parents=True, exist_ok=True)
+    if args.resume:
+        print(f"resuming {out} at {algorithm.position()} ({run['steps']} steps, "
+              f"{format_seconds(run['train_seconds'])} of training); "
+              f"{max(0, target - run['steps'])} steps left of {target}"
+              + algorithm.resume_note(args), file=sys.stderr, flush=True)
+    every = args.checkpoint_minutes or opts.CHECKPOINT_MINUTES
+    eval_seeds = list(range(EVAL_SEED_START, EVAL_SEED_START + settings["eval_episodes"]))
+
+    def checkpoint():
+        save_file(out / CHECKPOINT, kind=KIND, algo=algorithm.name,
+                  config=algorithm.config.to_dict(), agent=algorithm.agent.state_dict(),
+                  rng=algorithm.rng.bit_generator.state, torch_rng=algorithm.torch_rng(),
+                  versions=versions(), **run)
+        save_file(out / "policy.pt", **algorithm.policy({"steps": run["steps"],
+                                                         "train_seconds": run["train_seconds"]}))
+
+    started, cpu_started = time.monotonic(), time.process_time()
+    base_seconds, base_cpu = run["train_seconds"], run["cpu_seconds"]
+    limit = None if args.max_minutes is None else args.max_minutes * 60.0
+    session_steps = run["steps"]
+
+    def clock():
+        run["train_seconds"] = base_seconds + time.monotonic() - started
+        run["cpu_seconds"] = base_cpu + time.process_time() - cpu_started
+
+    if not args.resume:
+        checkpoint()                  # a run killed at any moment from now on can resume
+    last_checkpoint = time.monotonic()
+    bar = progress(total=target, initial=min(run["steps"], target), unit="step",
+                   desc=algorithm.name, dynamic_ncols=True, file=sys.stderr,
+                   mininterval=2.0 if sys.stderr.isatty() else 30.0)
+    reason = "steps reached"
+    next_eval = (run["steps"] // settings["eval_every"] + 1) * settings["eval_every"]
+    first = True
+    try:
+        algorithm.start()
+        while run["steps"] < target:
+            if stop.requested:
+                reason = "stopped by a signal"
+                break
+            if limit is not None and run["train_seconds"] >= limit:
+                reason = f"--max-minutes {args.max_minutes} reached"
+                break
+            try:
+                done, postfix = algorithm.round(clock)
+            except CollectorDied:
+                reason = COLLECTOR_DIED
+                break
+            bar.update(done)
+            left = time_left(run["steps"], target, time.monotonic() - started,
+                             run["steps"] - session_steps, run["train_seconds"], limit)
+            bar.set_postfix(left=format_seconds(left), refresh=False, **postfix)
+            if run["steps"] >= next_eval:
+                next_eval = (run["steps"] // settings["eval_every"] + 1) * settings["eval_every"]
+                row = algorithm.evaluate(eval_seeds)
+                run["history"].append(row)
+                write_rows(out / EVAL_CSV, run["history"], algorithm.eval_fields)
+                bar.write(json.dumps(row), file=sys.stderr)
+                extra = {"steps": run["steps"], "train_seconds": row["train_seconds"],
+                         "eval_success": row["success_rate"]}
+                if algorithm.snapshots:
+                    save_file(out / SNAPSHOTS / f"policy_{run['steps']:09d}.pt",
+                              **algorithm.policy(extra))
+                if row["success_rate"] >= run["best_success"]:
+                    run["best_success"] = row["success_rate"]
+                    save_file(out / "best_policy.pt", **algorithm.policy(extra))
+            keep = algorithm.keep_now(args)
+            if first or keep or time.monotonic() - last_checkpoint >= every * 60:
+                checkpoint()             # also right after the first round
+                last_checkpoint, first = time.monotonic(), False
+                if keep:
+                    (out / KEPT).mkdir(exist_ok=True)
+                    shutil.copyfile(out / CHECKPOINT, out / KEPT / keep)
+    except KeyboardInterrupt:
+        reason = "interrupted"
+    finally:
+        bar.close()
+        algorithm.close()
+    clock()
+    checkpoint()
+    if run["history"]:
+        write_rows(out / EVAL_CSV, run["history"], algorithm.eval_fields)
+    if reason == COLLECTOR_DIED:
+        raise UsageError(f"the episode-collecting process died at {run['steps']} steps; "
+                         f"everything up to then is saved in {out / CHECKPOINT}: continue "
+                         "with --resume (add --workers 0 to collect in this process)")
+    summary = {"algo": algorithm.name, "out": str(out), "steps": run["steps"],
+               **algorithm.summary(), "episodes": run["episodes"],
+               "train_seconds": round(run["train_seconds"], 1),
+               "cpu_seconds": round(run["cpu_seconds"], 1),
+               "last_success_rate": run["history"][-1]["success_rate"] if run["history"]
+               else None,
+               "best_success_rate": run["best_success"] if run["history"] else None,
+               "stopped": reason}
+    if reason == "interrupted":
+        print(f"stopped: interrupted at {run['steps']} steps; saved in {out / CHECKPOINT}: "
+              "continue with --resume", file=sys.stderr)
+        raise KeyboardInterrupt     # `rlcourse` exits with status 130, without a traceback
+    return summary
+
+
+# --- the two algorithms -----------------------------------------------------------------------
+
+class HerRun:
+    """DDPG (or TD3) + HER: one round is one cycle, `HERAgent.cycle` on newly collected
+    episodes, collected by a second process while this one trains (``--workers 1``)."""
+
+    name = "her"
+    eval_fields = HER_EVAL_FIELDS
+    snapshots = True
+
+    def __init__(self, args, out):
+        import torch
+
+        from rlcourse.deep.her import HERAgent, HERConfig
+
+        torch.set_num_threads(args.threads or 1)
+        if args.resume:
+            state, self.config, self.agent, self.rng = restore(
+                args, out, "her", opts.HER_OPTIONS, HERConfig, HERAgent, "the HER networks")
+            self.run = _resumed_run(state, ("cycles",))
+        else:
+            seed = 0 if args.seed is None else args.seed
+            self.config = HERConfig(**opts.hyperparameters(args, opts.HER_OPTIONS,
+                                                           HERConfig().to_dict()))
+            self.agent = HERAgent(self.config, seed=seed)
+            self.rng = np.random.default_rng(seed)
+            self.run = _new_run(seed, {"eval_every": args.eval_every or 10_000,
+                                       "eval_episodes": args.eval_episodes or 50,
+                                       "workers": 1 if args.workers is None else args.workers})
+            self.run["cycles"] = 0
+        if args.workers is not None:
+            self.run["settings"]["workers"] = args.workers
+        self.target = args.steps
+        self.recent, self.losses, self.collector = [], [np.nan, np.nan], None
+
+    def position(self):
+        return f"cycle {self.run.get('cycles', 0)}"
+
+    def resume_note(self, args):
+        return ""
+
+    def torch_rng(self):
+        import torch
+
+        return torch.get_rng_state()
+
+    def start(self):
+        from rlcourse.deep import her
+        from rlcourse.fetchslide import make_env
+
+        self.eval_envs = [make_env().unwrapped for _ in range(10)]
+        self.collector = her.make_collector(self.run["settings"]["workers"],
+                                            self.config.episodes_per_cycle)
+        self._request()
+
+    def _request(self):
+        seeds = self.rng.integers(0, 2**31 - 1, self.config.episodes_per_cycle)
+        self.collector.submit(self.agent.policy_weights(), seeds,
+                              int(self.rng.integers(2**63 - 1)), self.config.random_eps,
+                              self.config.noise_eps)
+
+    def round(self, clock):
+        try:
+            episodes = self.collector.result()
+            self._request()                 # the collector works while this process trains
+        except (EOFError, OSError):         # the collecting process died
+            raise CollectorDied from None
+        self.recent = (self.recent + [e["success"] for e in episodes])[-100:]
+        lq, lpi = self.agent.cycle(episodes, self.rng)
+        self.losses = [lq, self.losses[1] if lpi is None else lpi]
+        done = len(episodes) * EPISODE_STEPS
+        self.run["steps"] += done
+        self.run["episodes"] += len(episodes)
+        self.run["cycles"] += 1
+        clock()
+        return done, {"success": f"{np.mean(self.recent):.2f}"}
+
+    def evaluate(self, seeds):
+        succ, dist, _ = evaluate(self.agent.act_flat, seeds, self.eval_envs)
+        run = self.run
+        return {"steps": run["steps"], "episodes": run["episodes"],
+                "updates": self.agent.updates, "train_seconds": round(run["train_seconds"], 1),
+                "cpu_seconds": round(run["cpu_seconds"], 1),
+                "success_rate": round(float(succ.mean()), 4),
+                "mean_final_distance": round(float(dist.mean()), 4),
+                "train_success": round(float(np.mean(self.recent)), 4),
+                "loss": round(self.losses[0], 6), "actor_loss": round(self.losses[1], 6)}
+
+    def policy(self, extra):
+        return policy_state(self.agent.actor, self.agent.normalizer, "her",
+                            self.config.to_dict(), extra)
+
+    def keep_now(self, args):
+        return None
+
+    def close(self):
+        if self.collector is not None:
+            self.collector.close()
+
+    def summary(self):
+        return {"cycles": self.run["cycles"], "updates": self.agent.updates}
+
+
+class EliteRun:
+    """The student report's method: one round is one iteration (Algorithm 1): D trajectories
+    of T steps, the elite of them into the buffer, an Adam step on the buffer."""
+
+    name = "elite"
+    eval_fields = ELITE_EVAL_FIELDS
+    snapshots = False
+
+    def __init__(self, args, out):
+        import torch
+
+        from rlcourse.deep.elite import EliteAgent, EliteConfig
+
+        torch.set_num_threads(1)
+        if args.resume:
+            state, self.config, self.agent, self.rng = restore(
+                args, out, "elite", opts.ELITE_OPTIONS, EliteConfig, EliteAgent,
+                "the elite policy")
+            if args.forget_on_resume:
+                self.agent.forget()
+            self.run = _resumed_run(state, ("iterations",))
+        else:
+            seed = 0 if args.seed is None else args.seed
+            self.config = EliteConfig(**opts.hyperparameters(args, opts.ELITE_OPTIONS,
+                                                             EliteConfig().to_dict()))
+            self.agent = EliteAgent(self.config, seed=seed)
+            self.rng = np.random.default_rng(seed)
+            per_iteration = self.config.trajectories * self.config.max_episode_steps
+            self.run = _new_run(seed, {"eval_every": args.eval_every or 10 * per_iteration,
+                                       "eval_episodes": args.eval_episodes or 50})
+        self.run.setdefault("iterations", [])
+        self.per_iteration = self.config.trajectories * self.config.max_episode_steps
+        self.target = args.steps if args.steps is not None else (
+            (args.iterations or opts.DEFAULT_ITERATIONS) * self.per_iteration)
+        self.out = out
+
+    def position(self):
+        return f"iteration {self.agent.iteration}"
+
+    def resume_note(self, args):
+        return ("; optimizer state and elite buffer dropped (--forget-on-resume)"
+                if args.forget_on_resume else "; optimizer state and elite buffer kept")
+
+    def torch_rng(self):
+        import torch
+
+        return torch.get_rng_state()
+
+    def start(self):
+        from rlcourse.fetchslide import make_env
+
+        self.envs = [make_env().unwrapped for _ in range(10)]
+
+    def round(self, clock):
+        from rlcourse.deep.elite import run_trajectories
+
+        seeds = self.rng.integers(0, 2**31 - 1, self.config.trajectories)
+        reached = []
+        trajectories, successes = run_trajectories(self.envs, self.agent, seeds, self.rng,
+                                                   reached=reached)
+        kept = self.agent.observe(trajectories)
+        loss = self.agent.train()
+        self.loss, self.reached = loss, float(np.mean(reached))
+        run = self.run
+        run["steps"] += self.per_iteration
+        run["episodes"] += len(trajectories)
+        clock()
+        run["iterations"].append({
+            "iteration": self.agent.iteration, "steps": run["steps"],
+            "episodes": run["episodes"], "train_reached": round(self.reached, 4),
+            "train_success": round(float(successes.mean()), 4),
+            "mean_return": round(float(np.mean([t[2] for t in trajectories])), 3),
+            "elite": kept, "buffer": len(self.agent.buffer),
+            "loss": "" if np.isnan(loss) else round(loss, 6),
+            "train_seconds": round(run["train_seconds"], 1),
+            "cpu_seconds": round(run["cpu_seconds"], 1)})
+        write_rows(self.out / ITERATION_CSV, run["iterations"], ITERATION_FIELDS)
+        return self.per_iteration, {"reached": f"{self.reached:.2f}", "elite": kept}
+
+    def evaluate(self, seeds):
+        def greedy(x):
+            return self.agent.act(x, self.rng, explore=False)
+
+        T = self.config.max_episode_steps
+        succ_t, dist_t, reach_t = evaluate(greedy, seeds, self.envs, steps=T)
+        succ, dist, _ = evaluate(greedy, seeds, self.envs, steps=EPISODE_STEPS)
+        run = self.run
+        return {"iteration": self.agent.iteration, "steps": run["steps"],
+                "episodes": run["episodes"], "train_seconds": round(run["train_seconds"], 1),
+                "cpu_seconds": round(run["cpu_seconds"], 1),
+                "reached_T": round(float(reach_t.mean()), 4),
+                "success_T": round(float(succ_t.mean()), 4),
+                "mean_final_distance_T": round(float(dist_t.mean()), 4),
+                "success_rate": round(float(succ.mean()), 4),
+                "mean_final_distance": round(float(dist.mean()), 4),
+                "train_reached": round(self.reached, 4), "buffer": len(self.agent.buffer),
+                "loss": "" if np.isnan(self.loss) else round(self.loss, 6)}
+
+    def policy(self, extra):
+        config = {"hidden": self.config.hidden, "layers": self.config.layers, "obs_clip": None}
+        return policy_state(self.agent.policy, None, "elite", config, extra)
+
+    def keep_now(self, args):
+        k = args.keep_checkpoints
+        if k and self.agent.iteration % k == 0:
+            return f"iteration_{self.agent.iteration:04d}.pt"
+        return None
+
+    def close(self):
+        pass
+
+    def summary(self):
+        return {"iterations": self.agent.iteration}
+
+
+def run(args):
+    """``rlcourse train fetchslide``: check the command line and the folder, then train."""
+    from rlcourse.train._fetchslide.runfolder import check_fresh, clean_temporaries
+
+    out = opts.validate(args)
+    if out.is_dir():
+        clean_temporaries(out)
+        if not args.resume:
+            check_fresh(out)
+    with Stop() as stop:
+        algorithm = (HerRun if args.algo == "her" else EliteRun)(args, out)
+        return train_loop(algorithm, args, out, stop)

@@ -1,0 +1,290 @@
+"""``rlcourse train fetchslide``: runs, resumes, and the faults a careless user meets."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from rlcourse.cli import main
+from rlcourse.fetchslide import SHIPPED, load_file, load_policy
+from rlcourse.train.fetchslide import export
+
+TINY_HER = ["--steps", 200, "--workers", 0, "--eval-every", 100, "--eval-episodes", 2,
+            "--batch-size", 16, "--updates-per-cycle", 2, "--buffer-episodes", 10]
+TINY_ELITE = ["--trajectories", 4, "--random-iterations", 1, "--max-episode-steps", 20,
+              "--eval-every", 160, "--eval-episodes", 2]
+
+
+def train(*words):
+    return main(["train", "fetchslide", *map(str, words)])
+
+
+def rows(path):
+    with open(path) as file:
+        return list(csv.DictReader(file))
+
+
+@pytest.fixture(scope="module")
+def her_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("her") / "run"
+    assert train("--algo", "her", "--out", out, "--seed", 3, *TINY_HER) == 0
+    return out
+
+
+def test_her_run_writes_checkpoint_eval_rows_and_one_snapshot_per_evaluation(her_run):
+    state = load_file(her_run / "checkpoint.pt")
+    assert state["steps"] == 200 and state["agent"]["buffer"]["size"] == 4
+    assert [int(r["steps"]) for r in rows(her_run / "eval.csv")] == [100, 200]
+    assert sorted(p.name for p in (her_run / "snapshots").iterdir()) == [
+        "policy_000000100.pt", "policy_000000200.pt"]
+
+
+def test_a_fresh_run_refuses_a_folder_with_a_checkpoint_and_overwrites_nothing(her_run, capsys):
+    before = (her_run / "checkpoint.pt").read_bytes()
+    assert train("--algo", "her", "--out", her_run, *TINY_HER) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert (her_run / "checkpoint.pt").read_bytes() == before
+
+
+def test_a_fresh_run_refuses_a_folder_holding_another_runs_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "eval.csv").write_text("steps\n100\n")
+    (out / "snapshots").mkdir()
+    assert train("--algo", "her", "--out", out, *TINY_HER) == 2
+    err = capsys.readouterr().err
+    assert "another run's files" in err and "eval.csv" in err and "snapshots" in err
+    assert (out / "eval.csv").read_text() == "steps\n100\n"
+    assert not (out / "checkpoint.pt").exists()
+
+
+def test_resume_refuses_changed_options_and_the_other_algorithm(her_run, capsys):
+    assert train("--algo", "her", "--out", her_run, "--resume", "--steps", 300,
+                 "--batch-size", 32) == 2
+    assert "batch-size" in capsys.readouterr().err
+    assert train("--algo", "elite", "--out", her_run, "--resume", "--steps", 300) == 2
+    assert "--algo her" in capsys.readouterr().err
+
+
+def test_a_resumed_run_says_so_first_and_accumulates_steps_and_time(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train("--algo", "her", "--out", out, *TINY_HER) == 0
+    first = load_file(out / "checkpoint.pt")
+    capsys.readouterr()
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 300) == 0
+    err = capsys.readouterr().err
+    assert err.splitlines()[0].startswith(f"resuming {out} at cycle 2 (200 steps")
+    assert "100 steps left of 300" in err.splitlines()[0]
+    state = load_file(out / "checkpoint.pt")
+    assert state["steps"] == 300 and state["agent"]["buffer"]["size"] == 6
+    assert state["train_seconds"] > first["train_seconds"]
+    assert len(state["commands"]) == 2 and "--resume" in state["commands"][1]["argv"]
+    assert [int(r["steps"]) for r in rows(out / "eval.csv")] == [100, 200, 300]
+    assert load_policy(out).info["steps"] == 300
+
+
+def test_export_chooses_among_the_snapshots_on_held_out_seeds(her_run, tmp_path):
+    snapshots = sorted(p.name for p in (her_run / "snapshots").iterdir())
+    record = export(her_run, tmp_path / "shipped", episodes=2, select_seed_start=50, refine=2,
+                    refine_episodes=2, command="test")
+    assert set(record["selection"]) == {"policy.pt", "best_policy.pt",
+                                        *("snapshots/" + n for n in snapshots)}
+    assert record["exported_from"] in record["refined"] and len(record["refined"]) == 2
+    assert record["refined_seeds"] == [50, 53] and record["export_command"] == "test"
+    assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
+    assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
+
+
+def test_the_first_checkpoint_is_written_before_the_first_round(tmp_path, monkeypatch, capsys):
+    from rlcourse.train._fetchslide import loop
+
+    def killed(self, clock):
+        raise KeyboardInterrupt            # as if Ctrl-C came during the first round
+
+    monkeypatch.setattr(loop.EliteRun, "round", killed)
+    out = tmp_path / "run"
+    assert train("--algo", "elite", "--out", out, *TINY_ELITE, "--iterations", 3) == 130
+    err = capsys.readouterr().err
+    assert "stopped: interrupted at 0 steps" in err and "--resume" in err
+    assert "Traceback" not in err
+    assert load_file(out / "checkpoint.pt")["steps"] == 0
+    monkeypatch.undo()
+    assert train("--algo", "elite", "--out", out, "--resume", "--iterations", 1) == 0
+    assert load_file(out / "checkpoint.pt")["agent"]["iteration"] == 1
+
+
+def test_ctrl_c_saves_and_exits_130_without_a_traceback(tmp_path, monkeypatch, capsys):
+    from rlcourse.train._fetchslide import loop
+
+    rounds = loop.EliteRun.round
+
+    def interrupted_second(self, clock):
+        if self.agent.iteration >= 1:
+            raise KeyboardInterrupt
+        return rounds(self, clock)
+
+    monkeypatch.setattr(loop.EliteRun, "round", interrupted_second)
+    out = tmp_path / "run"
+    assert train("--algo", "elite", "--out", out, *TINY_ELITE, "--iterations", 3) == 130
+    err = capsys.readouterr().err
+    assert "stopped: interrupted at 80 steps" in err and "Traceback" not in err
+    assert load_file(out / "checkpoint.pt")["agent"]["iteration"] == 1
+
+
+def test_the_collector_ignores_ctrl_c_so_only_the_trainer_reports_it():
+    import inspect
+
+    from rlcourse.deep import her
+
+    # the collecting process is a child in the same process group: Ctrl-C reaches it too
+    source = inspect.getsource(her._collector_main)
+    assert "signal.SIGINT, signal.SIG_IGN" in source
+
+
+def test_leftover_temporary_files_are_removed_on_start(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train("--algo", "elite", "--out", out, *TINY_ELITE, "--iterations", 1) == 0
+    leftovers = [out / "checkpoint.pt.abc123.tmp", out / "policy.pt.x.tmp", out / "eval.csv.tmp"]
+    for path in leftovers:
+        path.write_bytes(b"half a file")
+    capsys.readouterr()
+    assert train("--algo", "elite", "--out", out, "--resume", "--iterations", 2) == 0
+    assert "removed 3 unfinished temporary file(s)" in capsys.readouterr().err
+    assert not any(path.exists() for path in leftovers)
+
+
+@pytest.mark.parametrize("algo, wrong", [
+    ("her", ["--lr", 5]), ("her", ["--trajectories", 7]), ("her", ["--sorted-buffer"]),
+    ("her", ["--iterations", 3]), ("her", ["--forget-on-resume"]),
+    ("elite", ["--batch-size", 64]), ("elite", ["--td3"]), ("elite", ["--workers", 1]),
+    ("elite", ["--n-critics", 3])])
+def test_the_other_algorithms_options_are_refused(tmp_path, capsys, algo, wrong):
+    assert train("--algo", algo, "--out", tmp_path / "x", "--steps", 100, *wrong) == 2
+    err = capsys.readouterr().err
+    assert wrong[0] in err and f"not of --algo {algo}" in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_training_into_the_package_data_is_refused(capsys):
+    before = {p.name: p.stat().st_mtime_ns for p in SHIPPED.iterdir()}
+    assert train("--algo", "her", "--out", SHIPPED, "--steps", 100) == 2
+    err = capsys.readouterr().err
+    assert "inside the rlcourse package" in err and "fetchslide-export" in err
+    assert train("--algo", "elite", "--out", SHIPPED / "sub", "--iterations", 1) == 2
+    assert {p.name: p.stat().st_mtime_ns for p in SHIPPED.iterdir()} == before
+
+
+def test_a_checkpoint_that_is_a_folder_gets_the_same_answer_both_ways(tmp_path, capsys):
+    out = tmp_path / "run"
+    (out / "checkpoint.pt").mkdir(parents=True)
+    assert train("--algo", "her", "--out", out, *TINY_HER) == 2
+    fresh = capsys.readouterr().err
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 100) == 2
+    resumed = capsys.readouterr().err
+    for err in (fresh, resumed):
+        assert "checkpoint.pt is a folder" in err
+        assert "--resume" not in err.split("error:")[1].replace("--resume:", "")
+    assert (out / "checkpoint.pt").is_dir()
+
+
+def test_bad_arguments_and_bad_checkpoints_are_named(tmp_path, capsys):
+    assert train("--algo", "her", "--out", tmp_path / "a", "--steps", 0) == 2
+    assert "--steps must be positive" in capsys.readouterr().err
+    assert train("--algo", "her", "--out", tmp_path / "a", "--iterations", 10) == 2
+    assert "not of --algo her" in capsys.readouterr().err
+    assert train("--algo", "her", "--out", tmp_path / "b", "--steps", 10, "--resume") == 2
+    assert "no checkpoint" in capsys.readouterr().err
+    assert train("--algo", "her", "--out", tmp_path / "c", "--steps", 10, "--gamma", 1.5) == 2
+    assert "gamma" in capsys.readouterr().err
+    assert train("--algo", "her", "--out", tmp_path / "d", "--steps", 10, "--threads", 0) == 2
+    assert "--threads must be positive" in capsys.readouterr().err
+    assert train("--algo", "elite", "--out", tmp_path / "e", "--steps", 10,
+                 "--iterations", 2) == 2
+    assert "not both" in capsys.readouterr().err
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "checkpoint.pt").write_bytes(b"\x80\x04truncated")
+    assert train("--algo", "her", "--out", broken, "--steps", 10, "--resume") == 2
+    assert "cannot read" in capsys.readouterr().err
+    assert (broken / "checkpoint.pt").read_bytes() == b"\x80\x04truncated"
+    (tmp_path / "file").write_text("x")
+    assert train("--algo", "her", "--out", tmp_path / "file", "--steps", 10) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+def test_the_collector_dying_saves_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    from rlcourse.deep import her
+
+    class Dies(her.InlineCollector):
+        calls = 0
+
+        def result(self):
+            Dies.calls += 1
+            if Dies.calls > 1:
+                raise EOFError
+            return super().result()
+
+    monkeypatch.setattr(her, "make_collector", lambda workers, n: Dies(n))
+    out = tmp_path / "run"
+    assert train("--algo", "her", "--out", out, *TINY_HER) == 2
+    assert "collecting process died at 100 steps" in capsys.readouterr().err
+    assert load_file(out / "checkpoint.pt")["steps"] == 100
+    monkeypatch.undo()
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    assert load_file(out / "checkpoint.pt")["steps"] == 200
+
+
+def test_elite_defaults_are_the_student_reports():
+    import argparse
+
+    from rlcourse.deep.elite import EliteConfig
+    from rlcourse.train._fetchslide import loop, options
+
+    c = EliteConfig()
+    assert (c.max_episode_steps, c.trajectories, c.random_iterations, c.elite_fraction,
+            c.buffer_size, c.buffer_drop) == (200, 100, 50, 0.3, 100, 20)
+    parser = argparse.ArgumentParser()
+    options.add_arguments(parser)
+    args = parser.parse_args(["--algo", "elite", "--out", "/tmp/x"])
+    assert loop.EliteRun.__init__ is not None and options.DEFAULT_ITERATIONS == 400
+    assert args.steps is None and args.iterations is None     # the budget: 400 x 100 x 200
+
+
+def iteration_rows(out):
+    return [{k: r[k] for k in ("iteration", "steps", "train_reached", "mean_return", "elite",
+                               "buffer", "loss")} for r in rows(out / "iterations.csv")]
+
+
+def test_elite_resume_continues_exactly_and_forget_drops_buffer_and_adam(tmp_path,
+                                                                         monkeypatch):
+    from rlcourse.deep import elite
+
+    # 20-step random trajectories never reach the goal: count every one as elite here,
+    # so that the buffer and Adam have something to carry or to lose
+    select = elite.select_elite
+    monkeypatch.setattr(elite, "select_elite",
+                        lambda returns, fraction, min_return: select(returns, fraction, -np.inf))
+    words = ["--algo", "elite", *TINY_ELITE, "--random-iterations", 0, "--elite-fraction", 0.5]
+    straight = tmp_path / "straight"
+    assert train(*words, "--out", straight, "--iterations", 4) == 0
+    pieces = tmp_path / "pieces"
+    assert train(*words, "--out", pieces, "--iterations", 2) == 0
+    assert train("--algo", "elite", "--out", pieces, "--resume", "--iterations", 4) == 0
+    assert iteration_rows(pieces) == iteration_rows(straight)      # --resume: the same run
+    a = load_file(straight / "checkpoint.pt")["agent"]
+    b = load_file(pieces / "checkpoint.pt")["agent"]
+    for name, value in a["policy"].items():
+        np.testing.assert_array_equal(value.numpy(), b["policy"][name].numpy())
+    forgot = tmp_path / "forgot"
+    assert train(*words, "--out", forgot, "--iterations", 2) == 0
+    kept_before = len(load_file(forgot / "checkpoint.pt")["agent"]["buffer"]["items"])
+    assert train("--algo", "elite", "--out", forgot, "--resume", "--forget-on-resume",
+                 "--iterations", 3) == 0
+    state = load_file(forgot / "checkpoint.pt")
+    after = iteration_rows(forgot)[2]
+    assert state["commands"][1]["forget_on_resume"]
+    # the buffer restarted from empty: iteration 3 holds only what iteration 3 kept
+    assert kept_before > int(after["elite"]) and int(after["buffer"]) == int(after["elite"])
+    assert iteration_rows(forgot)[:2] == iteration_rows(straight)[:2]
+    assert iteration_rows(forgot)[2] != iteration_rows(straight)[2]
