@@ -114,27 +114,9 @@ def cmd_exercises(args):
 # --- grade ------------------------------------------------------------------------------------
 
 def cmd_grade(args):
-    from rlcourse.grading import report, runner
+    from rlcourse.grading import batch
 
-    if args.timeout <= 0:
-        raise UsageError(f"--timeout must be positive, got {args.timeout}")
-    if args.memory <= 0:
-        raise UsageError(f"--memory must be positive, got {args.memory}")
-    paths = [Path(p) for p in args.paths]
-    missing = [str(p) for p in paths if not p.is_file()]
-    if missing:
-        raise UsageError("no such notebook: " + ", ".join(missing))
-    if args.csv and Path(args.csv).resolve() in {p.resolve() for p in paths}:
-        raise UsageError(f"--csv {args.csv} would overwrite a submission: choose another file")
-    results = runner.grade_many(paths, timeout=args.timeout, memory_mb=args.memory,
-                                sandbox=not args.no_sandbox)
-    for result in results:
-        print(json.dumps(result) if args.json else report.text(result))
-    if args.csv:
-        report.write_csv(results, Path(args.csv))
-        if not args.json:
-            print(f"wrote {args.csv}")
-    return 0
+    return batch.run(args)
 
 
 # --- bench, train -----------------------------------------------------------------------------
@@ -210,18 +192,13 @@ def build_parser(argv=None):
     p.set_defaults(func=cmd_exercises)
 
     p = sub.add_parser("grade", help="grade student notebooks",
-                       description="Run each notebook in its own sandboxed process, then the "
-                       "exercise's visible and hidden checks. Prints a report per notebook. "
-                       "Exit status 0 whatever the scores.")
-    p.add_argument("paths", nargs="+", metavar="PATH", help="student notebooks (.ipynb)")
-    p.add_argument("--json", action="store_true", help="one JSON object per notebook per line")
-    p.add_argument("--csv", metavar="FILE", help="also write one row per notebook to FILE")
-    p.add_argument("--timeout", type=float, default=120.0, metavar="S",
-                   help="seconds allowed per notebook (default 120)")
-    p.add_argument("--memory", type=int, default=4096, metavar="MB",
-                   help="memory limit per notebook in MB (default 4096)")
-    p.add_argument("--no-sandbox", action="store_true",
-                   help="do not use bubblewrap even when it is installed (reports say so)")
+                       description="Run each notebook in its own sandboxed process; run the "
+                       "exercise's visible and hidden checks in this process on the "
+                       "notebook's functions. Prints a report per notebook. Exit status 0 "
+                       "whatever the scores, 130 when interrupted (finished grades are kept).")
+    from rlcourse.grading import batch
+
+    batch.add_arguments(p)
     p.set_defaults(func=cmd_grade)
 
     p = sub.add_parser("bench", help="run a named benchmark",
