@@ -136,6 +136,14 @@ def gradient_of_the_seeds_example(reinforce_gradient):
                     "seed example (W, b of the seed, s = [0, 1, 0, 0], a = 3, R = -1)")
 
 
+@EXERCISE.check("07.reinforce_gradient", points=1)
+def gradient_of_a_general_layer(reinforce_gradient):
+    """an input that is not one-hot, a bias that differs by action, R = 2"""
+    W = np.array([[0.5, -0.2, 0.1], [0.3, 0.8, -0.4]])
+    _check_gradient(reinforce_gradient, W, np.array([0.2, -0.1, 0.4]), np.array([1.0, -2.0]),
+                    1, 2.0, "W of shape (2, 3), b = [0.2, -0.1, 0.4], s = [1, -2], a = 1, R = 2")
+
+
 @EXERCISE.check("07.reinforce_gradient", points=2, hidden=True)
 def gradient_of_other_networks(reinforce_gradient):
     """other shapes, a non-one-hot input, positive returns"""
