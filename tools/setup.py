@@ -86,8 +86,8 @@ def check_python():
              "environment.yml`) and run this again with it.")
     if subprocess.call([sys.executable, "-m", "pip", "--version"], stdout=subprocess.DEVNULL,
                        stderr=subprocess.DEVNULL) != 0:
-        fail(f"{sys.executable} has no pip. Debian/Ubuntu: `apt-get install python3-pip "
-             "python3-venv`, then use a virtual environment (see below).")
+        fail(f"{sys.executable} has no pip: run `{sys.executable} -m ensurepip --upgrade` "
+             "(Debian/Ubuntu: `apt-get install python3-pip python3-venv`), then this again.")
     managed = Path(sysconfig.get_path("stdlib")) / "EXTERNALLY-MANAGED"
     in_venv = sys.prefix != getattr(sys, "base_prefix", sys.prefix) or os.environ.get("CONDA_PREFIX")
     if managed.exists() and not in_venv:
@@ -196,7 +196,9 @@ def main(argv):
     if subprocess.call([sys.executable, "-m", "rlcourse.cli", "doctor"], cwd=ROOT) != 0:
         fail("set-up is not complete: apply the fixes above and run `python tools/setup.py` "
              "again (or start the course anyway with `rlcourse lab`).")
-    command = "rlcourse" if shutil.which("rlcourse") else f"{sys.executable} -m rlcourse.cli"
+    scripts = Path(sysconfig.get_path("scripts"))
+    on_path = shutil.which("rlcourse")
+    command = "rlcourse" if on_path and Path(on_path).parent == scripts else scripts / "rlcourse"
     say(f"Set-up done. Next time, open the course with `{command} lab`.")
     return subprocess.call([sys.executable, "-m", "rlcourse.cli", "lab", *argv], cwd=ROOT)
 
