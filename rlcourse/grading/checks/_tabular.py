@@ -49,8 +49,7 @@ def as_array(got, what, shape=None):
     try:
         array = np.asarray(got, dtype=float)
     except (TypeError, ValueError):
-        raise_message = f"{what}: expected an array of numbers, got {type(got).__name__}"
-        expect(False, raise_message)
+        expect(False, f"{what}: expected an array of numbers, got {type(got).__name__}")
     if shape is not None:
         expect(array.shape == tuple(shape), f"{what}: expected shape {tuple(shape)}, got "
                f"shape {array.shape}")

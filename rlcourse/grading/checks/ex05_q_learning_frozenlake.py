@@ -23,7 +23,7 @@ import numpy as np
 
 from rlcourse import dp, mdp, tabular
 from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
-                                              expect_table, number, numbers, random_steps)
+                                              expect_table, number, random_steps)
 from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("05_q_learning_frozenlake", "Q-learning on FrozenLake")

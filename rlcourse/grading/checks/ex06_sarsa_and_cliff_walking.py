@@ -235,7 +235,8 @@ def _check_example_6_6(td_control, seeds, methods=METHODS):
            f"above Q-learning's: SARSA {number(late['sarsa'])}, Q-learning "
            f"{number(late['q_learning'])}")
     expect(all(g == -13 for g in greedy), "the greedy path of Q-learning's table should walk "
-           f"along the cliff's edge, the optimal -13; yours gave {greedy} (None: it never "
+           f"along the cliff's edge, the optimal -13; yours gave "
+           f"{', '.join(number(g) for g in greedy)} (None: it never "
            "reached the goal)")
     return late
 
