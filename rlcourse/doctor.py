@@ -2,14 +2,21 @@
 
 Checks the versions of the course's packages, that Gymnasium-Robotics builds FetchSlide-v4
 with the installed MuJoCo (gymnasium-robotics 1.4.2 fails with mujoco >= 3.12), and that a
-frame renders without a display. Each failure comes with a hint that fixes it.
+frame renders without a display. Each failure comes with a hint that fixes it. It also says
+whether the installed versions are the ones CI tested (constraints.txt): other versions work,
+but some stored outputs may then differ in their last digits.
 """
 
 import contextlib
 import importlib
 import io
 import os
+import re
 from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+CONSTRAINTS = Path(__file__).resolve().parent.parent / "constraints.txt"
 
 PACKAGES = ["numpy", "torch", "gymnasium", "gymnasium_robotics", "mujoco", "matplotlib",
             "jupyterlab", "nbval"]
@@ -48,6 +55,23 @@ def _version(module_name):
     return getattr(module, "__version__", "unknown"), None
 
 
+def untested_versions(constraints: Path = CONSTRAINTS):
+    """``[(name, installed, tested)]`` for installed packages whose version CI did not test."""
+    differ = []
+    for line in constraints.read_text(encoding="utf-8").splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        name, tested = (part.strip() for part in line.split("=="))
+        try:
+            installed = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue  # not used on this platform
+        if re.split(r"\+", installed)[0] != tested:
+            differ.append((name, installed, tested))
+    return differ
+
+
 def doctor(render: bool = True) -> Report:
     """Run every check and return the report (nothing is printed)."""
     import rlcourse  # noqa: F401  (chooses the headless backend before MuJoCo is imported)
@@ -59,6 +83,15 @@ def doctor(render: bool = True) -> Report:
         if error:
             report.add(f"import {name}", False, error,
                        'run `pip install -e ".[dev]"` in the course folder')
+    if CONSTRAINTS.is_file():  # a checkout (pip install -e); an installed wheel has none
+        differ = untested_versions()
+        report.add("versions CI tested", True,
+                   "all installed versions match constraints.txt" if not differ else
+                   f"{len(differ)} differ (" + ", ".join(f"{n} {i}, CI tested {t}"
+                                                        for n, i, t in differ[:4])
+                   + (", ..." if len(differ) > 4 else "") + "): the course works, some stored "
+                   "outputs may differ in the last digits; python tools/setup.py installs "
+                   "CI's versions")
     mujoco_version = report.versions.get("mujoco", "missing")
     if mujoco_version not in ("missing", "unknown"):
         major_minor = tuple(int(part) for part in mujoco_version.split(".")[:2])

@@ -66,3 +66,12 @@ def test_help_is_plain_text():
     assert result.returncode == 0 and "`" not in result.stdout, result.stdout
     lab_help = run("lab", "--help").stdout
     assert "unchanged" in lab_help and "`" not in lab_help
+
+
+def test_doctor_names_versions_ci_did_not_test(tmp_path):
+    from rlcourse.doctor import untested_versions
+
+    constraints = tmp_path / "constraints.txt"
+    constraints.write_text("# python 3.11\nnumpy==0.0.1\nno-such-package==1.0\n")
+    [(name, installed, tested)] = untested_versions(constraints)
+    assert (name, tested) == ("numpy", "0.0.1") and installed != "0.0.1"
