@@ -145,16 +145,10 @@ def run(args, root: Path, cwd: Path = None, out=sys.stdout) -> int:
 
     previous = signal.signal(signal.SIGTERM, forward)
     try:
-        server, deadline = None, time.monotonic() + 120
-        while server is None and process.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.25)
-            server = _find_server(process.pid)
-        if server is not None:
-            print("\nThe course is open at:\n\n    " + deep_link(server, notebook) + "\n",
-                  file=out)
-            if not display:
-                print(ssh_hint(server["port"]) + "\n", file=out)
-            out.flush()
+        try:
+            _announce(process, notebook, display, out)
+        except KeyboardInterrupt:  # Ctrl-C reached JupyterLab too: it decides, we wait
+            pass
         while True:
             try:
                 return process.wait()
@@ -162,6 +156,20 @@ def run(args, root: Path, cwd: Path = None, out=sys.stdout) -> int:
                 continue
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _announce(process, notebook, display, out, timeout=120):
+    """Once the server is up, print the link to `notebook` (and the SSH hint)."""
+    server, deadline = None, time.monotonic() + timeout
+    while server is None and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.25)
+        server = _find_server(process.pid)
+    if server is None:
+        return
+    print("\nThe course is open at:\n\n    " + deep_link(server, notebook) + "\n", file=out)
+    if not display:
+        print(ssh_hint(server["port"]) + "\n", file=out)
+    out.flush()
 
 
 def _contents_manager_class():
