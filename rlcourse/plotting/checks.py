@@ -116,7 +116,8 @@ def figure_problems(fig) -> list:
     """What `fig` lacks under the course's figure rules (module docstring); [] when none."""
     if not isinstance(fig, Figure):
         raise TypeError(f"figure_problems needs a matplotlib Figure, got {type(fig).__name__}")
-    fig.draw_without_rendering()      # legends placed with loc="best" find their place
+    if any(ax.get_legend() is not None for ax in fig.axes):
+        fig.draw_without_rendering()  # legends placed with loc="best" find their place
     problems = []
     suptitle = _suptitle(fig)
     for index, ax in enumerate(fig.axes):

@@ -41,11 +41,12 @@ def _cell_ticks(ax, shape):
 
 def plot_values(ax, values, shape=None, title="state values", fmt="{:.1f}", mask=None,
                 cmap="viridis", colorbar_label="value", fontsize=9, vmin=None, vmax=None,
-                text_dy=0.0):
+                text_dy=0.0, colorbar=True):
     """Heatmap of `values` (flat with `shape`, or 2-D) with each cell's number written in.
 
     Cells where `mask` is True (walls, say) are left blank. Rows are drawn from the top,
     as in the grid worlds; `text_dy` moves the numbers down (in cells; negative: up).
+    ``colorbar=False`` leaves out the colour bar (the numbers are written in the cells).
     Returns the image.
     """
     grid = _grid(values, shape)
@@ -62,7 +63,8 @@ def plot_values(ax, values, shape=None, title="state values", fmt="{:.1f}", mask
                 color=colour, fontsize=fontsize)
     _cell_ticks(ax, grid.shape)
     ax.set_title(title)
-    ax.figure.colorbar(image, ax=ax, label=colorbar_label, fraction=0.046, pad=0.04)
+    if colorbar:
+        ax.figure.colorbar(image, ax=ax, label=colorbar_label, fraction=0.046, pad=0.04)
     return image
 
 
