@@ -1,16 +1,47 @@
 """Exercise 00: the agent-environment loop.
 
-The student writes ``run_episode(env, policy, seed)``: reset with the seed, then step with
-``policy(observation)`` until the episode is terminated or truncated, and return
-``(total_reward, steps, terminated)``.
+The student writes
+
+- ``run_episode(env, policy, seed)``: reset with the seed, then step with
+  ``policy(observation)`` until the episode is terminated or truncated, and return
+  ``(total_reward, steps, terminated)``;
+- ``random_agent(env, episodes, seed)``: the experiment: a random agent (actions drawn from
+  ``np.random.default_rng(seed)``) plays `episodes` episodes with the student's
+  `run_episode` (episode i reset with seed + i) and reports the mean return, the mean
+  length, and the fractions of episodes that terminated and that were truncated. The
+  numbers are compared with their exact values, computed here by dynamic programming on
+  the environment's model, within 4.5 standard errors.
+
+Every environment is passed as ``gym.make(id, **kwargs)``, not yet reset, and a fresh one
+for each call (what can cross from the grader to the student's process).
 """
 
+import functools
+import math
+
 import gymnasium as gym
+import numpy as np
 
 from rlcourse.grading.core import Exercise, expect
+from rlcourse.mdp import from_gymnasium
 
 EXERCISE = Exercise("00_start_here", "The agent-environment loop")
+EXERCISE.library_equivalents("00.run_episode", "rlcourse.tabular.run_episode")
+EXERCISE.library_equivalents("00.random_agent", "rlcourse.tabular.run_episode")
 
+
+def _num(x):
+    """A number as the student would write it: no numpy type names, no -0."""
+    if isinstance(x, (bool, np.bool_)):
+        return str(bool(x))
+    try:
+        x = float(x) + 0.0
+    except (TypeError, ValueError):
+        return repr(x)
+    return f"{x:.6g}" if x != 0 else "0"
+
+
+# --- run_episode ------------------------------------------------------------------------------
 
 def _reference(env, policy, seed):
     observation, _ = env.reset(seed=seed)
@@ -23,20 +54,25 @@ def _reference(env, policy, seed):
             return total, steps, bool(terminated)
 
 
-def _compare(run_episode, make, policy, seed, what):
-    result = run_episode(make(), policy, seed)
+def _episode(run_episode, env, policy, seed, what):
+    result = run_episode(env, policy, seed)
     expect(isinstance(result, tuple) and len(result) == 3,
-           f"return a tuple (total_reward, steps, terminated); got {result!r}")
+           f"{what}: return a tuple (total_reward, steps, terminated); got "
+           f"{type(result).__name__}")
+    return result
+
+
+def _compare(run_episode, make, policy, seed, what):
+    total, steps, terminated = _episode(run_episode, make(), policy, seed, what)
     expected = _reference(make(), policy, seed)
-    total, steps, terminated = result
     expect(steps == expected[1],
-           f"{what}: the episode should last {expected[1]} steps, you counted {steps} "
+           f"{what}: the episode should last {expected[1]} steps, you counted {_num(steps)} "
            "(hint: count every env.step call, and stop when terminated OR truncated)")
     expect(abs(float(total) - expected[0]) < 1e-9,
-           f"{what}: the total reward should be {expected[0]:g}, you returned {total!r} "
-           "(hint: add up the reward of every step)")
-    expect(bool(terminated) == expected[2],
-           f"{what}: terminated should be {expected[2]}, you returned {terminated!r} "
+           f"{what}: the total reward should be {_num(expected[0])}, you returned "
+           f"{_num(total)} (hint: add up the reward of every step)")
+    expect(isinstance(terminated, (bool, np.bool_)) and bool(terminated) == expected[2],
+           f"{what}: terminated should be {expected[2]}, you returned {_num(terminated)} "
            "(truncation by the time limit is not termination)")
 
 
@@ -58,18 +94,27 @@ def stops_at_the_time_limit(run_episode):
 
 
 @EXERCISE.check("00.run_episode", points=1)
+def adds_up_every_reward(run_episode):
+    """on the cliff every step costs 1 and a fall 100: the total counts them all"""
+    def cliff():
+        return gym.make("CliffWalking-v1", max_episode_steps=15)
+
+    _compare(run_episode, cliff, lambda s: [0, 2, 2, 1][int(s) % 4], 0,
+             "CliffWalking with a 15-step limit")
+
+
+@EXERCISE.check("00.run_episode", points=1)
 def uses_the_seed(run_episode):
-    """the seed is passed to reset, so a random policy gives the same episode"""
-    env = gym.make("FrozenLake-v1", is_slippery=True)
+    """the seed is passed to reset, so the slippery lake gives the same episode"""
+    def slippery():
+        return gym.make("FrozenLake-v1", is_slippery=True)
 
     def first_steps(seed):
-        result = run_episode(env, lambda s: 1, seed)
-        return result[:2] if isinstance(result, tuple) else result
+        return _episode(run_episode, slippery(), lambda s: 1, seed, "slippery FrozenLake")[:2]
 
     expect(first_steps(3) == first_steps(3),
            "two runs with seed 3 gave different episodes: call env.reset(seed=seed)")
-    _compare(run_episode, lambda: gym.make("FrozenLake-v1", is_slippery=True),
-             lambda s: 2, 7, "slippery FrozenLake, seed 7")
+    _compare(run_episode, slippery, lambda s: 2, 7, "slippery FrozenLake, seed 7")
 
 
 @EXERCISE.check("00.run_episode", points=2, hidden=True)
@@ -81,3 +126,164 @@ def works_on_other_environments(run_episode):
     _compare(run_episode, cliff, lambda s: [0, 1, 1, 2][int(s) % 4], 1, "CliffWalking")
     _compare(run_episode, lambda: gym.make("FrozenLake-v1", map_name="8x8"),
              lambda s: int(s) % 4, 11, "FrozenLake 8x8, slippery")
+
+
+# --- random_agent: the experiment --------------------------------------------------------------
+
+KEYS = ("mean_return", "mean_steps", "terminated", "truncated")
+
+
+@functools.lru_cache(maxsize=8)
+def _exact(env_id, limit, kwargs=()):
+    """A uniformly random agent's statistics over episodes of at most `limit` steps.
+
+    The state distribution is pushed forward through the environment's own model
+    (`env.unwrapped.P`, via rlcourse.mdp.from_gymnasium) step by step. Returns the
+    probability of termination within the limit, the mean and standard deviation of the
+    episode length, and the mean and standard deviation of the return (the latter by
+    backward recursion over the remaining steps, from the outcomes (p, s', r) of the
+    model).
+    """
+    mdp = from_gymnasium(gym.make(env_id, **dict(kwargs)))
+    S, A = mdp.R.shape
+    P_pi = mdp.P.mean(axis=1)
+    live = ~mdp.terminal
+    d = mdp.initial.copy()
+    alive = []
+    for _ in range(limit):
+        alive.append(float(d[live].sum()))
+        d = np.where(live, d, 0.0) @ P_pi + np.where(live, 0.0, d)
+    alive = np.array(alive)  # P(the episode lasts at least t steps), t = 1 .. limit
+    mean_steps = alive.sum()
+    second_steps = ((2 * np.arange(1, limit + 1) - 1) * alive).sum()
+    # E[G] and E[G^2] with k steps left, over the model's outcomes (p, s', r) of each (s, a)
+    model = gym.make(env_id, **dict(kwargs)).unwrapped.P
+    outcomes = [(s, a, p, s2, float(r)) for s in range(S) for a in range(A)
+                for p, s2, r, _ in model[s][a]]
+    s_, a_, p_, s2_, r_ = (np.array(column) for column in zip(*outcomes))
+    V, M = np.zeros(S), np.zeros(S)
+    for _ in range(limit):
+        nextV, nextM = np.where(live, V, 0.0)[s2_], np.where(live, M, 0.0)[s2_]
+        V_new, M_new = np.zeros(S), np.zeros(S)
+        np.add.at(V_new, s_, p_ * (r_ + nextV) / A)
+        np.add.at(M_new, s_, p_ * (r_ ** 2 + 2 * r_ * nextV + nextM) / A)
+        V, M = np.where(live, V_new, 0.0), np.where(live, M_new, 0.0)
+    mean_return = float(mdp.initial @ V)
+    second_return = float(mdp.initial @ M)
+    return {"terminated": 1.0 - float(d[live].sum()),
+            "mean_steps": float(mean_steps),
+            "sd_steps": math.sqrt(max(second_steps - mean_steps ** 2, 0.0)),
+            "mean_return": mean_return,
+            "sd_return": math.sqrt(max(second_return - mean_return ** 2, 0.0))}
+
+
+def _statistics(random_agent, env_id, limit, episodes, seed, kwargs=()):
+    env = gym.make(env_id, max_episode_steps=limit, **dict(kwargs))
+    what = f"{env_id} with max_episode_steps={limit}, {episodes} episodes, seed {seed}"
+    result = random_agent(env, episodes, seed)
+    expect(isinstance(result, dict), f"{what}: return a dict with the keys "
+           f"{', '.join(KEYS)}; got {type(result).__name__}")
+    missing = [key for key in KEYS if key not in result]
+    expect(not missing, f"{what}: your dict lacks the key(s) {', '.join(missing)}")
+    values = {}
+    for key in KEYS:
+        try:
+            values[key] = float(result[key])
+        except (TypeError, ValueError):
+            expect(False, f"{what}: result[{key!r}] should be a number; got "
+                   f"{type(result[key]).__name__}")
+        expect(np.isfinite(values[key]), f"{what}: result[{key!r}] is {values[key]}")
+    return values, what
+
+
+def _within(got, mean, sd, episodes, what, name, hint):
+    tolerance = 4.5 * sd / math.sqrt(episodes)
+    expect(abs(got - mean) <= tolerance + 1e-12,
+           f"{what}: the {name} of a random agent should be {mean:.4g} give or take "
+           f"{tolerance:.2g} (4.5 standard errors), but yours is {_num(got)}; {hint}")
+
+
+@EXERCISE.check("00.random_agent", points=1)
+def reports_the_four_numbers(random_agent):
+    """a dict of four numbers; every episode is terminated or truncated, not both"""
+    values, what = _statistics(random_agent, "FrozenLake-v1", 10, 20, 0)
+    for key in ("terminated", "truncated"):
+        expect(0 <= values[key] <= 1 and abs(values[key] * 20 - round(values[key] * 20)) < 1e-9,
+               f"{what}: result[{key!r}] is the fraction of the 20 episodes that ended that "
+               f"way, a multiple of 1/20 between 0 and 1; got {_num(values[key])}")
+    expect(abs(values["terminated"] + values["truncated"] - 1) < 1e-9,
+           f"{what}: every episode ends either terminated or truncated, so the two fractions "
+           f"add up to 1; yours are {_num(values['terminated'])} and "
+           f"{_num(values['truncated'])}")
+    expect(1 <= values["mean_steps"] <= 10, f"{what}: episodes last 1 to 10 steps here, but "
+           f"your mean_steps is {_num(values['mean_steps'])}")
+
+
+@EXERCISE.check("00.random_agent", points=1)
+def uses_the_seed_it_is_given(random_agent):
+    """the same seed gives the same numbers; another seed gives others"""
+    first, what = _statistics(random_agent, "CliffWalking-v1", 25, 30, 5)
+    again, _ = _statistics(random_agent, "CliffWalking-v1", 25, 30, 5)
+    other, _ = _statistics(random_agent, "CliffWalking-v1", 25, 30, 6)
+    expect(first == again, f"{what}: two calls with seed 5 gave different numbers: draw the "
+           "actions from rng = np.random.default_rng(seed), never from np.random or an "
+           "unseeded env.action_space.sample(), and reset episode i with seed + i")
+    expect(first != other, f"{what}: seeds 5 and 6 gave exactly the same numbers: use the "
+           "seed you are given for the agent and for the resets")
+
+
+def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
+    values, what = _statistics(random_agent, env_id, limit, episodes, seed, kwargs)
+    exact = _exact(env_id, limit, kwargs)
+    p = exact["terminated"]
+    _within(values["terminated"], p, math.sqrt(p * (1 - p)), episodes, what,
+            "fraction of episodes that terminate (fell into a hole or reached the goal)",
+            "hint: count an episode as terminated only when run_episode says so; one cut "
+            "off by the time limit is truncated")
+    expect(abs(values["terminated"] + values["truncated"] - 1) < 1e-9,
+           f"{what}: terminated and truncated should add up to 1; yours are "
+           f"{_num(values['terminated'])} and {_num(values['truncated'])}")
+
+
+def _check_lengths(random_agent, env_id, limit, episodes, seed, kwargs=()):
+    values, what = _statistics(random_agent, env_id, limit, episodes, seed, kwargs)
+    exact = _exact(env_id, limit, kwargs)
+    _within(values["mean_steps"], exact["mean_steps"], exact["sd_steps"], episodes, what,
+            "mean episode length", "hint: average the steps run_episode counted, over all "
+            "episodes, each reset with its own seed (seed + i)")
+
+
+def _check_returns(random_agent, env_id, limit, episodes, seed, kwargs=()):
+    values, what = _statistics(random_agent, env_id, limit, episodes, seed, kwargs)
+    exact = _exact(env_id, limit, kwargs)
+    _within(values["mean_return"], exact["mean_return"], exact["sd_return"], episodes, what,
+            "mean return", "hint: average the total rewards of all episodes, with actions "
+            "drawn uniformly from all of the environment's actions")
+
+
+@EXERCISE.check("00.random_agent", points=1)
+def terminated_or_truncated_on_the_slippery_lake(random_agent):
+    """FrozenLake, 10 steps at most: about 77% of random episodes terminate, the rest are cut off"""
+    _check_split(random_agent, "FrozenLake-v1", 10, 1000, 1)
+
+
+@EXERCISE.check("00.random_agent", points=1)
+def episode_lengths_on_the_slippery_lake(random_agent):
+    """FrozenLake, 10 steps at most: random episodes last 6.3 steps on average"""
+    _check_lengths(random_agent, "FrozenLake-v1", 10, 1000, 2)
+
+
+@EXERCISE.check("00.random_agent", points=1)
+def returns_on_the_cliff(random_agent):
+    """CliffWalking, 25 steps: the random agent's mean return, falls (-100) included"""
+    _check_returns(random_agent, "CliffWalking-v1", 25, 300, 3)
+
+
+@EXERCISE.check("00.random_agent", points=2, hidden=True)
+def other_lakes_limits_and_seeds(random_agent):
+    """the 8x8 lake with 30 steps, the 4x4 lake's returns, the cliff with 10 steps"""
+    eight = (("map_name", "8x8"),)
+    _check_split(random_agent, "FrozenLake-v1", 30, 600, 4, eight)
+    _check_lengths(random_agent, "FrozenLake-v1", 30, 600, 5, eight)
+    _check_returns(random_agent, "FrozenLake-v1", 10, 1000, 6)
+    _check_returns(random_agent, "CliffWalking-v1", 10, 300, 7)

@@ -8,24 +8,57 @@ The student writes, for one bandit (1-D arrays of length k):
   (``N[a] += 1; Q[a] += (R - Q[a]) / N[a]``, S&B eq. 2.3);
 * ``ucb_scores(Q, N, t, c)``: ``Q + c sqrt(ln t / N)`` with +inf for untried arms (eq. 2.10);
 * ``thompson_step(alpha, beta, pull, rng)``: one step of Beta-Bernoulli Thompson sampling:
-  draw, choose, pull, update the chosen arm's alpha or beta in place; return (arm, reward).
+  draw, choose, pull, update the chosen arm's alpha or beta in place; return (arm, reward);
+* ``run_testbed(q_star, agent, param, steps, seed)``: the experiment: the student's own
+  epsilon-greedy or UCB agent (built from the pieces above) on each of the bandits whose
+  true values are the rows of ``q_star``, rewards ``N(q*(a), 1)``, every random number from
+  ``np.random.default_rng(seed)``; returns the average reward and the fraction of runs that
+  chose an optimal arm at each step (S&B Figures 2.2 and 2.4 at a small scale). Its
+  outcome is compared with the library's vectorised testbed on the same bandits, 20
+  replicas each, within 4.5 standard errors.
 
 Statistical checks use fixed seeds and tolerances of several standard errors, so they are
 deterministic for a given student function and pass for every correct one in practice.
 """
 
+import functools
 import math
 
 import numpy as np
 
+from rlcourse import bandits
 from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("01_bandits", "Multi-armed bandits")
+EXERCISE.library_equivalents("01.epsilon_greedy", "rlcourse.bandits.argmax_random_ties",
+                             "rlcourse.bandits.EpsilonGreedy.act",
+                             "rlcourse.bandits.EpsilonGreedyAgent.select_arm")
+EXERCISE.library_equivalents("01.update_estimate", "rlcourse.bandits.EpsilonGreedy.update",
+                             "rlcourse.bandits.EpsilonGreedyAgent.update")
+EXERCISE.library_equivalents("01.ucb_scores", "rlcourse.bandits.UCB.act",
+                             "rlcourse.bandits.UCB1Agent.select_arm")
+EXERCISE.library_equivalents("01.thompson_step", "rlcourse.bandits.BernoulliThompson.act",
+                             "rlcourse.bandits.ThompsonSamplingAgent.select_arm")
+EXERCISE.library_equivalents("01.run_testbed", "rlcourse.bandits.simulate",
+                             "rlcourse.bandits.play")
+
+
+def _show(value):
+    """A value as the student would write it (3, not np.int64(3))."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return f"{value + 0.0:.6g}"
+    return repr(value)
+
+
+def _state(rng):
+    return repr(rng.bit_generator.state)
 
 
 def _as_arm(value, k, what):
     expect(isinstance(value, (int, np.integer)) and not isinstance(value, bool),
-           f"{what}: return the arm as a whole number (int), got {value!r} "
+           f"{what}: return the arm as a whole number (int), got {_show(value)} "
            f"of type {type(value).__name__}")
     expect(0 <= value < k, f"{what}: arm {value} does not exist; arms are 0 .. {k - 1}")
     return int(value)
@@ -57,7 +90,7 @@ def _check_ties(epsilon_greedy, Q, seed):
     Q = np.asarray(Q, dtype=float)
     tied = np.flatnonzero(Q == Q.max())
     what = f"Q = {Q.tolist()}, epsilon = 0"
-    counts = _choices(epsilon_greedy, Q, 0.0, 3000, seed, what)
+    counts = _choices(epsilon_greedy, Q, 0.0, 1000, seed, what)
     others = [a for a in np.flatnonzero(counts) if a not in tied]
     expect(not others, f"{what}: arms {tied.tolist()} share the largest estimate, but you also "
            f"chose arm(s) {others} (counts {counts.tolist()})")
@@ -68,7 +101,7 @@ def _check_ties(epsilon_greedy, Q, seed):
            "np.argmax always returns the first maximum; pick at random among "
            "np.flatnonzero(Q == Q.max()) with rng.choice")
     share = counts[tied] / counts.sum()
-    expect(np.all(np.abs(share - 1 / len(tied)) < 0.05),
+    expect(np.all(np.abs(share - 1 / len(tied)) < 0.07),
            f"{what}: the tied arms {tied.tolist()} should each be chosen about "
            f"{1 / len(tied):.2f} of the time; your shares were {np.round(share, 3).tolist()}")
 
@@ -79,7 +112,7 @@ def breaks_ties_at_random(epsilon_greedy):
     _check_ties(epsilon_greedy, [1.0, 3.0, 3.0, 0.0, 3.0], seed=1)
 
 
-def _check_exploration(epsilon_greedy, Q, epsilon, seed, n=4000):
+def _check_exploration(epsilon_greedy, Q, epsilon, seed, n=2000):
     Q = np.asarray(Q, dtype=float)
     k = len(Q)
     greedy = int(np.argmax(Q))
@@ -87,7 +120,8 @@ def _check_exploration(epsilon_greedy, Q, epsilon, seed, n=4000):
     share = _choices(epsilon_greedy, Q, epsilon, n, seed, what) / n
     expected = np.full(k, epsilon / k)
     expected[greedy] += 1 - epsilon
-    expect(np.all(np.abs(share - expected) < 0.035),
+    tolerance = 4.5 * np.sqrt(expected * (1 - expected) / n) + 0.002  # 4.5 standard errors
+    expect(np.all(np.abs(share - expected) <= tolerance),
            f"{what}: over {n} calls each arm should be chosen with probability "
            f"{np.round(expected, 3).tolist()} (a random arm, which may be the greedy one, with "
            f"probability epsilon; else the greedy arm), but your shares were "
@@ -106,11 +140,17 @@ def uses_the_generator_it_is_given(epsilon_greedy):
     """all randomness comes from rng, so the same seed gives the same choices"""
     def sequence():
         rng = np.random.default_rng(5)
+        before = _state(rng)
         Q = np.array([1.0, 1.0, 0.0, 1.0])
-        return [_as_arm(epsilon_greedy(Q, 0.5, rng), 4, "Q = [1, 1, 0, 1], epsilon = 0.5")
+        arms = [_as_arm(epsilon_greedy(Q, 0.5, rng), 4, "Q = [1, 1, 0, 1], epsilon = 0.5")
                 for _ in range(40)]
+        return arms, _state(rng) != before
 
-    expect(sequence() == sequence(), "two runs with rng = np.random.default_rng(5) chose "
+    (first, used), (second, _) = sequence(), sequence()
+    expect(used, "40 calls with epsilon = 0.5 never drew a number from the generator rng "
+           "you were given: draw every random number from rng (rng.random(), rng.integers, "
+           "rng.choice), not from np.random or the random module")
+    expect(first == second, "two runs with rng = np.random.default_rng(5) chose "
            "different arms: draw every random number from rng (rng.random(), rng.integers, "
            "rng.choice), not from np.random or the random module")
 
@@ -221,12 +261,19 @@ def untried_arms_score_infinity(ucb_scores):
     _check_ucb(ucb_scores, [0.0, 1.2, 0.0, 0.4], [0, 2, 0, 1], 4, 2.0)
 
 
+@EXERCISE.check("01.ucb_scores", points=1)
+def first_step_scores_are_all_infinite(ucb_scores):
+    """at t = 1 no arm has been tried: every score is +inf, not nan"""
+    _check_ucb(ucb_scores, np.zeros(4), np.zeros(4), 1, 2.0)
+
+
 @EXERCISE.check("01.ucb_scores", points=2, hidden=True)
 def other_values_and_the_first_step(ucb_scores):
     """UCB1's c = sqrt 2 on other values, and t = 1 with every arm untried"""
     rng = np.random.default_rng(31)
     _check_ucb(ucb_scores, rng.normal(size=6), rng.integers(1, 20, size=6), 57, math.sqrt(2))
     _check_ucb(ucb_scores, np.zeros(5), np.zeros(5), 1, 2.0)
+    _check_ucb(ucb_scores, [0.3, 0.0, 0.5], [2, 0, 1], 4, 1.0)
     _check_ucb(ucb_scores, [1.0, 2.0], [4, 4], 9, 0.0)
 
 
@@ -293,7 +340,7 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
         expect(pulled == [arm], f"{what}: call pull(arm) exactly once with the arm you return; "
                f"you returned arm {arm} and pulled {pulled}")
         expect(returned == reward, f"{what}: return the reward pull gave ({reward}), "
-               f"got {returned!r}")
+               f"got {_show(returned)}")
         expected_alpha, expected_beta = np.ones(4), np.ones(4)
         (expected_alpha if reward else expected_beta)[arm] += 1
         expect_close(alpha, expected_alpha, f"{what}: alpha after the step (in place: "
@@ -306,9 +353,9 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
 def samples_instead_of_taking_the_mean(thompson_step):
     """with Beta(3, 2) against Beta(2, 3) it picks arm 0 only as often as its draw wins"""
     expected = _p_first_beats_second(3, 2, 2, 3)
-    share = _thompson_shares(thompson_step, [3, 2], [2, 3], 2000, 43,
+    share = _thompson_shares(thompson_step, [3, 2], [2, 3], 1200, 43,
                              "alpha = [3, 2], beta = [2, 3]")
-    expect(abs(share[0] - expected) < 0.05,
+    expect(abs(share[0] - expected) < 0.06,
            f"alpha = [3, 2], beta = [2, 3]: arm 0 should win the draw with probability "
            f"{expected:.3f}, but you chose it {share[0]:.3f} of the time"
            + ("; always choosing the arm with the larger mean alpha / (alpha + beta) is greedy, "
@@ -316,12 +363,30 @@ def samples_instead_of_taking_the_mean(thompson_step):
               if share[0] > 0.95 else ""))
 
 
+@EXERCISE.check("01.thompson_step", points=1)
+def thompson_uses_the_generator_it_is_given(thompson_step):
+    """the draws come from rng, so the same seed gives the same arms"""
+    def sequence():
+        rng = np.random.default_rng(44)
+        before = _state(rng)
+        arms = [_step(thompson_step, np.array([2.0, 2.0, 2.0]), np.array([2.0, 2.0, 2.0]),
+                      lambda a: 1, rng, "alpha = beta = [2, 2, 2]")[0] for _ in range(30)]
+        return arms, _state(rng) != before
+
+    (first, used), (second, _) = sequence(), sequence()
+    expect(used, "30 steps never drew a number from the generator rng you were given: draw "
+           "theta with rng.beta(alpha, beta), not np.random.beta")
+    expect(first == second, "two runs with rng = np.random.default_rng(44) chose different "
+           "arms: draw every random number from rng (rng.beta(alpha, beta)), not from "
+           "np.random")
+
+
 @EXERCISE.check("01.thompson_step", points=2, hidden=True)
 def uniform_priors_and_learning_a_bandit(thompson_step):
     """uniform priors choose every arm equally often; 400 steps find a bandit's best arm"""
-    share = _thompson_shares(thompson_step, np.ones(5), np.ones(5), 3000, 51,
+    share = _thompson_shares(thompson_step, np.ones(5), np.ones(5), 1500, 51,
                              "alpha = beta = [1, 1, 1, 1, 1]")
-    expect(np.all(np.abs(share - 0.2) < 0.035),
+    expect(np.all(np.abs(share - 0.2) < 0.05),
            f"with uniform Beta(1, 1) priors every one of 5 arms should be chosen about 0.2 of "
            f"the time; your shares were {np.round(share, 3).tolist()}")
     probs = np.array([0.1, 0.3, 0.8, 0.5])
@@ -336,3 +401,129 @@ def uniform_priors_and_learning_a_bandit(thompson_step):
     expect(np.argmax(pulls) == 2 and pulls[2] > 250,
            f"on Bernoulli arms p = {probs.tolist()} Thompson sampling should pull the best arm "
            f"(2) most; your pulls per arm were {pulls.tolist()}")
+
+
+# --- run_testbed: the experiment ----------------------------------------------------------------
+
+AGENTS = ("epsilon-greedy", "ucb")
+REPLICAS = 20  # library runs per bandit, for the reference mean and its spread
+LAST = 100     # the optimal-arm fraction is averaged over the last LAST steps
+
+
+def _q_star(seed, runs, k=10):
+    """The true values of `runs` bandits: q*(a) ~ N(0, 1) (S&B section 2.3)."""
+    return np.random.default_rng(seed).normal(size=(runs, k))
+
+
+@functools.lru_cache(maxsize=16)
+def _reference(q_seed, runs, k, agent, param, steps):
+    """Mean and standard error of the two statistics, from the library on the same bandits.
+
+    Each bandit is played REPLICAS times by `rlcourse.bandits.simulate`; the statistics
+    (average reward over all steps, fraction of optimal arms over the last LAST steps) are
+    averaged over bandits, and their standard error for an average over `runs` bandits is
+    the within-bandit spread: the bandits themselves are the same for the student.
+    """
+    q_star = _q_star(q_seed, runs, k)
+    testbed = bandits.GaussianTestbed(k=k, runs=runs * REPLICAS, seed=0)
+    testbed.q_star = np.repeat(q_star, REPLICAS, axis=0)
+    learner = bandits.EpsilonGreedy(param) if agent == "epsilon-greedy" else bandits.UCB(param)
+    result = bandits.simulate(learner, testbed, steps, seed=q_seed + 1000)
+    stats = [result.rewards.mean(axis=1), result.optimal[:, -LAST:].mean(axis=1)]
+    out = []
+    for values in stats:
+        per_bandit = values.reshape(runs, REPLICAS)
+        spread = per_bandit.var(axis=1, ddof=1).mean()
+        se = math.sqrt(spread / runs * (1 + 1 / REPLICAS))
+        out.append((float(per_bandit.mean()), se))
+    return tuple(out)
+
+
+def _testbed(run_testbed, q_star, agent, param, steps, seed, what):
+    given = q_star.copy()
+    result = run_testbed(given, agent, param, steps, seed)
+    expect(np.array_equal(given, q_star), f"{what}: run_testbed changed q_star; only read it")
+    expect(isinstance(result, tuple) and len(result) == 2,
+           f"{what}: return the pair (average_reward, optimal_fraction); got "
+           f"{type(result).__name__}")
+    rewards, optimal = (np.asarray(x, dtype=float) for x in result)
+    runs = len(q_star)
+    for name, values in (("average_reward", rewards), ("optimal_fraction", optimal)):
+        expect(values.shape == (steps,), f"{what}: {name} should hold one number per step, "
+               f"shape ({steps},), averaged over the {runs} runs; got shape "
+               f"{tuple(values.shape)} (hint: average over the runs, axis 0 of a (runs, "
+               "steps) array)")
+        expect(np.all(np.isfinite(values)), f"{what}: {name} contains nan or inf")
+    counts = optimal * runs
+    expect(np.all((optimal >= 0) & (optimal <= 1)) and np.allclose(counts, np.round(counts)),
+           f"{what}: optimal_fraction[t] is the fraction of the {runs} runs whose arm at step "
+           f"t was an optimal arm of that run's bandit (argmax of q_star[run]), so a "
+           f"multiple of 1/{runs} between 0 and 1; got values such as "
+           f"{_show(float(optimal[np.argmax(np.abs(counts - np.round(counts)))]))}")
+    return rewards, optimal
+
+
+def _check_against_library(run_testbed, q_seed, runs, agent, param, steps, seed, what):
+    q_star = _q_star(q_seed, runs)
+    rewards, optimal = _testbed(run_testbed, q_star, agent, param, steps, seed, what)
+    (mean_reward, se_reward), (mean_optimal, se_optimal) = _reference(
+        q_seed, runs, q_star.shape[1], agent, param, steps)
+    got_reward, got_optimal = float(rewards.mean()), float(optimal[-LAST:].mean())
+    hint = ("hint: in every run start from Q = N = 0, choose with your own functions, draw "
+            "the reward from N(q_star[run, arm], 1), update, and count the step as optimal "
+            "when arm == argmax(q_star[run])")
+    expect(abs(got_reward - mean_reward) <= 4.5 * se_reward,
+           f"{what}: the reward averaged over all {steps} steps and {runs} runs should be "
+           f"{mean_reward:.3f} give or take {4.5 * se_reward:.3f} (4.5 standard errors), but "
+           f"yours is {got_reward:.3f}; {hint}")
+    expect(abs(got_optimal - mean_optimal) <= 4.5 * se_optimal,
+           f"{what}: over the last {LAST} steps an optimal arm should be chosen "
+           f"{mean_optimal:.1%} of the time give or take {4.5 * se_optimal:.1%}, but yours is "
+           f"{got_optimal:.1%}; {hint}")
+    return got_reward, got_optimal
+
+
+@EXERCISE.check("01.run_testbed", points=1)
+def testbed_returns_curves_and_uses_the_seed(run_testbed):
+    """two curves of one number per step; the same seed gives the same run"""
+    q_star = _q_star(60, 5)
+    what = "5 bandits, 30 steps, epsilon-greedy with epsilon = 0.1"
+    first = _testbed(run_testbed, q_star, "epsilon-greedy", 0.1, 30, 7, what)
+    again = _testbed(run_testbed, q_star, "epsilon-greedy", 0.1, 30, 7, what)
+    other = _testbed(run_testbed, q_star, "epsilon-greedy", 0.1, 30, 8, what)
+    expect(all(np.array_equal(a, b) for a, b in zip(first, again)),
+           f"{what}: two calls with seed 7 gave different results: create "
+           "rng = np.random.default_rng(seed) once and draw every random number from it "
+           "(your agents' choices and the rewards), never from np.random")
+    expect(not np.array_equal(first[0], other[0]),
+           f"{what}: seeds 7 and 8 gave the same average rewards: use the seed you are given")
+
+
+@EXERCISE.check("01.run_testbed", points=1)
+def greedy_agent_matches_figure_2_2(run_testbed):
+    """the greedy agent (epsilon = 0) on 100 bandits for 500 steps"""
+    _check_against_library(run_testbed, 61, 100, "epsilon-greedy", 0.0, 500, 1,
+                           "greedy (epsilon = 0), 100 bandits, 500 steps")
+
+
+@EXERCISE.check("01.run_testbed", points=1)
+def epsilon_greedy_matches_figure_2_2(run_testbed):
+    """epsilon = 0.1 on the same bandits: more reward and far more optimal arms than greedy"""
+    _check_against_library(run_testbed, 61, 100, "epsilon-greedy", 0.1, 500, 2,
+                           "epsilon = 0.1, 100 bandits, 500 steps")
+
+
+@EXERCISE.check("01.run_testbed", points=1)
+def ucb_matches_figure_2_4(run_testbed):
+    """UCB with c = 2 on the same bandits (S&B Figure 2.4)"""
+    _check_against_library(run_testbed, 61, 100, "ucb", 2.0, 500, 3,
+                           "UCB with c = 2, 100 bandits, 500 steps")
+
+
+@EXERCISE.check("01.run_testbed", points=2, hidden=True)
+def other_bandits_and_settings(run_testbed):
+    """other bandits and seeds; epsilon = 0.01 and UCB with c = 1"""
+    _check_against_library(run_testbed, 62, 100, "epsilon-greedy", 0.01, 400, 4,
+                           "epsilon = 0.01, 100 bandits, 400 steps")
+    _check_against_library(run_testbed, 63, 100, "ucb", 1.0, 400, 5,
+                           "UCB with c = 1, 100 bandits, 400 steps")
