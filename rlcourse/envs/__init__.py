@@ -17,6 +17,7 @@ ENVIRONMENTS = {
     "rlcourse/GridSoccer-v0": ("rlcourse.envs.soccer:GridSoccerEnv", None, {}),
     "rlcourse/RobotCollect-v0": ("rlcourse.envs.robot:RobotCollectEnv", None, {}),
     "rlcourse/MovingObstacles-v0": ("rlcourse.envs.moving_obstacles:MovingObstaclesEnv", None, {}),
+    "rlcourse/PointGoal-v0": ("rlcourse.envs.point_goal:PointGoalEnv", 20, {}),
 }
 
 for _id, (_entry, _steps, _kwargs) in ENVIRONMENTS.items():
