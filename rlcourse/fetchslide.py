@@ -13,7 +13,7 @@ machine with no display, unless you chose a backend yourself (`rlcourse.headless
 The observation is a dictionary: ``observation`` (25 numbers: gripper, puck, velocities),
 ``achieved_goal`` (3: where the puck is) and ``desired_goal`` (3: where it should go). The
 policies of this unit see ``flatten_obs(obs)``: the 25 observations followed by the desired
-goal, 28 numbers (seed 002's input layer), normalised by a running `Normalizer`.
+goal, 28 numbers (the student report's input layer), normalised by a running `Normalizer`.
 """
 
 import contextlib

@@ -1,4 +1,4 @@
-"""Seed 002's elite-batch method (rlcourse.deep.elite)."""
+"""The student report's elite-batch method (rlcourse.deep.elite)."""
 
 import math
 
@@ -123,3 +123,17 @@ def test_run_trajectories_is_seeded():
     np.testing.assert_array_equal(first[2][0], again[2][0])
     assert all(-50 <= t[2] <= 0 for t in first)
     np.testing.assert_array_equal(s1, s2)
+
+
+def test_trajectories_last_T_steps_and_elite_means_reached_within_T():
+    envs = [make_env().unwrapped for _ in range(2)]
+    agent = EliteAgent(EliteConfig(max_episode_steps=120), seed=0)
+    reached = []
+    trajectories, successes = run_trajectories(envs, agent, [1, 2], np.random.default_rng(0),
+                                               reached=reached)
+    assert trajectories[0][0].shape == (120, 28)                   # no 50-step time limit
+    assert reached == [t[2] > -120 for t in trajectories]
+    # the elite threshold follows T: a return of -150 reached the goal within T = 200
+    agent = EliteAgent(EliteConfig(), seed=0)
+    assert agent.config.max_episode_steps == 200
+    assert agent.observe([trajectory(-150.0, T=200), trajectory(-200.0, T=200)]) == 1

@@ -1,4 +1,4 @@
-"""Seed 002's "policy gradient" on FetchSlide: imitation of an elite batch of trajectories.
+"""The student report's "policy gradient" on FetchSlide: imitation of an elite batch of trajectories.
 
 The report's Algorithm 1 and 2, in PyTorch:
 

@@ -158,7 +158,7 @@ class HERBuffer:
 # --- networks ---------------------------------------------------------------------------------
 
 def make_actor(hidden=256, layers=3):
-    """Seed 002's network: 28 inputs, `layers` hidden layers of `hidden` ReLU units, tanh."""
+    """The student report's network: 28 inputs, `layers` hidden layers of `hidden` ReLU units, tanh."""
     return mlp([INPUT_SIZE] + [hidden] * layers + [ACTION_SIZE], output_activation=nn.Tanh)
 
 
@@ -206,6 +206,18 @@ def critic_targets(rewards, next_q, gamma=0.98, clip_return=None):
     """
     clip_return = 1.0 / (1.0 - gamma) if clip_return is None else clip_return
     return torch.clamp(rewards + gamma * next_q, -clip_return, 0.0)
+
+
+def ensemble_min(values, rng):
+    """The target critics' value of the next state: `values` (n critics, batch, 1).
+
+    One critic: its value (DDPG). Two: their minimum (TD3's clipped double Q). More: the
+    minimum over a pair drawn at random for this update (REDQ, Chen et al. 2021), which is
+    less pessimistic than the minimum over all of them.
+    """
+    if len(values) > 2:
+        values = values[torch.as_tensor(rng.choice(len(values), 2, replace=False))]
+    return values.min(dim=0).values
 
 
 def critic_loss(q_values, targets):
@@ -354,13 +366,7 @@ class HERAgent:
                                                                        c.target_noise_clip)
                 a2 = (a2 + noise).clamp(-1.0, 1.0)
             xa2 = torch.cat([x2, a2], dim=1)
-            targets = self.critic_targets
-            if len(targets) > 2:             # REDQ: the minimum over a random pair
-                pick = rng.choice(len(targets), 2, replace=False)
-                targets = [targets[i] for i in pick]
-            next_q = targets[0](xa2)
-            for q_target in targets[1:]:
-                next_q = torch.min(next_q, q_target(xa2))
+            next_q = ensemble_min(torch.stack([q(xa2) for q in self.critic_targets]), rng)
             y = critic_targets(r, next_q, c.gamma)
         xa = torch.cat([x, a], dim=1)
         loss_q = sum(critic_loss(q(xa), y) for q in self.critics)
@@ -393,7 +399,7 @@ class HERAgent:
                 p_target.mul_(tau).add_(p, alpha=1.0 - tau)
 
     def cycle(self, episodes, rng):
-        """One cycle of DDPG+HER on newly collected `episodes` (the notebook's box, lines 5-9):
+        """One cycle of DDPG+HER on newly collected `episodes` (lines 5-12 of unit 11's box):
         store them, update the normaliser, `updates_per_cycle` gradient steps on relabelled
         minibatches, then move the target networks. Returns the last ``(critic loss, actor
         loss)`` (the actor's None when TD3 delayed it)."""
