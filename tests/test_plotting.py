@@ -137,3 +137,14 @@ def test_an_empty_axis_and_a_non_figure():
     plt.close(fig)
     with pytest.raises(TypeError, match="Figure"):
         figure_problems("not a figure")
+
+
+def test_categorical_axes_are_checked_too():
+    fig, ax = _fig()
+    ax.plot(list("ABCDE"), [0.1, 0.2, 0.3, 0.4, 0.5], "o-", label="estimate")
+    ax.plot(list("ABCDE"), [0.2, 0.3, 0.4, 0.5, 0.6], "o-", label="truth")
+    ax.set(title="values", xlabel="state", ylabel="value", ylim=(0, 0.55))
+    ax.legend(loc="upper left")
+    problems = figure_problems(fig)
+    assert any("runs past the y-limits" in p for p in problems)
+    plt.close(fig)

@@ -77,13 +77,20 @@ def _bands(ax):
             or (type(c) is PolyCollection and getattr(c, "_rlcourse_band", False))]
 
 
+def _xy(line) -> np.ndarray:
+    """A line's data as floats (after matplotlib's unit conversion: categories, dates)."""
+    try:
+        return np.asarray(line.get_xydata(), dtype=float).reshape(-1, 2)
+    except (TypeError, ValueError):
+        return np.zeros((0, 2))
+
+
 def _legend_covers_data(ax, legend) -> bool:
     box = legend.get_window_extent()
     for line in ax.lines:
         if not line.get_visible() or line.get_label() in ("", None):
             continue
-        xy = np.column_stack([np.asarray(line.get_xdata(), dtype=float),
-                              np.asarray(line.get_ydata(), dtype=float)])
+        xy = _xy(line)
         if xy.size == 0:
             continue
         xy = xy[np.isfinite(xy).all(axis=1)]
@@ -105,7 +112,7 @@ def _runs_off(ax) -> bool:
     for line in ax.lines:
         if not line.get_visible() or line.get_transform() != ax.transData:
             continue
-        y = np.asarray(line.get_ydata(), dtype=float)
+        y = _xy(line)[:, 1]
         y = y[np.isfinite(y)]
         if y.size and (y.min() < low - 1e-9 * span or y.max() > high + 1e-9 * span):
             return True
