@@ -288,3 +288,22 @@ def test_elite_resume_continues_exactly_and_forget_drops_buffer_and_adam(tmp_pat
     assert kept_before > int(after["elite"]) and int(after["buffer"]) == int(after["elite"])
     assert iteration_rows(forgot)[:2] == iteration_rows(straight)[:2]
     assert iteration_rows(forgot)[2] != iteration_rows(straight)[2]
+
+
+def test_export_command_publishes_an_elite_runs_record_from_its_checkpoint(tmp_path, capsys):
+    import json
+
+    run = tmp_path / "elite"
+    assert train("--algo", "elite", "--out", run, *TINY_ELITE, "--iterations", 2) == 0
+    dest = tmp_path / "data"
+    assert main(["train", "fetchslide-export", str(run), "--to", str(dest), "--name",
+                 "report"]) == 0
+    record = json.loads((dest / "report.json").read_text())
+    assert record["iterations"] == 2 and record["config"]["max_episode_steps"] == 20
+    assert [r["iteration"] for r in rows(dest / "report_iterations.csv")] == ["1", "2"]
+    assert [r["iteration"] for r in rows(dest / "report_eval.csv")] == ["2"]
+    assert record["commands"][0]["argv"][:5] == ["rlcourse", "train", "fetchslide", "--algo",
+                                                 "elite"]
+    # a HER export refuses an elite run, naming the way out
+    with pytest.raises(Exception, match="export_elite"):
+        export(run, tmp_path / "x")

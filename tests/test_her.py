@@ -180,3 +180,73 @@ def test_process_collector_matches_inline_collection():
     for a, b in zip(got, expected):
         np.testing.assert_allclose(a["obs"], b["obs"], atol=1e-6)
         np.testing.assert_array_equal(a["actions"], b["actions"])
+
+
+def test_agent_learns_predicts_saves_and_loads(tmp_path):
+    config = HERConfig(buffer_episodes=8, batch_size=16, updates_per_cycle=2,
+                       episodes_per_cycle=2)
+    agent = HERAgent(config, seed=0)
+    seen = []
+    assert agent.learn(200, callback=lambda a: seen.append(a.num_timesteps)) is agent
+    assert seen == [100, 200] and agent.updates == 4 and len(agent.buffer) == 4
+    obs, _ = make_env().reset(seed=0)
+    action, state = agent.predict(obs)
+    assert action.shape == (4,) and state is None
+    np.testing.assert_allclose(action, agent.act_flat(np.concatenate(
+        [obs["observation"], obs["desired_goal"]])[None])[0], atol=1e-6)
+    batch = {k: np.stack([v, v]) for k, v in obs.items()}
+    assert agent.predict(batch)[0].shape == (2, 4)
+    noisy, _ = agent.predict(obs, deterministic=False, rng=np.random.default_rng(0))
+    assert np.all(np.abs(noisy) <= 1) and not np.allclose(noisy, action)
+    path = agent.save(tmp_path / "agent.pt")
+    clone = HERAgent.load(path)
+    np.testing.assert_allclose(clone.predict(obs)[0], action, atol=1e-6)
+    assert clone.updates == 4 and clone.num_timesteps == 200 and len(clone.buffer) == 0
+    clone.learn(100)                       # a loaded agent learns on
+    assert clone.num_timesteps == 300
+    with pytest.raises(ValueError, match="positive"):
+        agent.learn(0)
+
+
+def test_cycle_stores_updates_and_moves_the_targets_once():
+    rng = np.random.default_rng(6)
+    agent = HERAgent(HERConfig(buffer_episodes=4, batch_size=8, updates_per_cycle=3), seed=0)
+    before = [p.clone() for p in agent.actor_target.parameters()]
+    lq, lpi = agent.cycle([fake_episode(rng), fake_episode(rng)], rng)
+    assert len(agent.buffer) == 2 and agent.updates == 3 and np.isfinite(lq)
+    assert agent.num_timesteps == 2 * EPISODE_STEPS and agent.normalizer.count == 100
+    after = list(agent.actor_target.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, after))
+
+
+def test_critic_ensemble_with_layer_norm_takes_the_min_of_a_random_pair():
+    from rlcourse.deep import her
+
+    rng = np.random.default_rng(7)
+    agent = HERAgent(HERConfig(buffer_episodes=4, batch_size=8, n_critics=4,
+                               layer_norm=True), seed=0)
+    assert len(agent.critics) == 4 and len(agent.critic_targets) == 4
+    assert any(isinstance(m, torch.nn.LayerNorm) for m in agent.critic)
+    agent.buffer.store(fake_episode(rng))
+    lq, lpi = agent.update(rng)
+    assert np.isfinite(lq) and lpi is not None
+    state = agent.state_dict()
+    assert {"critic", "critic2", "critic3", "critic4", "critic4_target"} <= set(state)
+    clone = HERAgent(HERConfig(buffer_episodes=4, batch_size=8, n_critics=4,
+                               layer_norm=True), seed=1)
+    clone.load_state_dict(state)
+    for a, b in zip(agent.critics[3].parameters(), clone.critics[3].parameters()):
+        torch.testing.assert_close(a, b)
+    assert her.make_critic_ln(8, 2)[1].normalized_shape == (8,)
+
+
+def test_ensemble_min_is_ddpg_td3_or_a_random_pair():
+    from rlcourse.deep.her import ensemble_min
+
+    values = torch.tensor([-1.0, -2.0, -3.0, -4.0]).reshape(4, 1, 1)
+    assert ensemble_min(values[:1], None).item() == -1.0          # DDPG: the one critic
+    assert ensemble_min(values[:2], None).item() == -2.0          # TD3: the smaller twin
+    picks = [ensemble_min(values, np.random.default_rng(s)).item() for s in range(200)]
+    # min over a random pair of 4: -4 whenever the pair holds it (prob. 1/2), never -1
+    assert set(picks) == {-2.0, -3.0, -4.0}
+    assert np.mean(np.array(picks) == -4.0) == pytest.approx(0.5, abs=0.1)
