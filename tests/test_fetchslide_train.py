@@ -307,3 +307,20 @@ def test_export_command_publishes_an_elite_runs_record_from_its_checkpoint(tmp_p
     # a HER export refuses an elite run, naming the way out
     with pytest.raises(Exception, match="export_elite"):
         export(run, tmp_path / "x")
+
+
+def test_her_arms_are_options_that_a_resume_keeps(tmp_path, capsys):
+    out = tmp_path / "arm"
+    words = ["--algo", "her", "--out", out, "--workers", 0, "--eval-every", 100,
+             "--eval-episodes", 1, "--batch-size", 8, "--updates-per-cycle", 1,
+             "--buffer-episodes", 4]
+    assert train(*words, "--steps", 100, "--n-critics", 3, "--layer-norm", "--gamma", 0.95) == 0
+    state = load_file(out / "checkpoint.pt")
+    assert (state["config"]["n_critics"], state["config"]["layer_norm"],
+            state["config"]["gamma"]) == (3, True, 0.95)
+    assert {"critic3", "critic3_target"} <= set(state["agent"])
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200,
+                 "--n-critics", 2) == 2
+    assert "--n-critics 2 (checkpoint: 3)" in capsys.readouterr().err
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    assert load_file(out / "checkpoint.pt")["steps"] == 200
