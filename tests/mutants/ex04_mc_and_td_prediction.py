@@ -220,7 +220,7 @@ def predict_always_td(*args):  # method ignored
 
 def _batch(episodes, n_states, method, alpha, gamma, theta, *, sweeps=None, td_terminal=False,
            first_visit=False, mc_rewards=False, swap=False, pop_terminal=False, online=False,
-           no_gamma=False):
+           no_gamma=False, ignore_theta=False):
     if swap:
         method = {"td": "mc", "mc": "td"}[method]
     g = 1.0 if no_gamma else gamma
@@ -250,6 +250,8 @@ def _batch(episodes, n_states, method, alpha, gamma, theta, *, sweeps=None, td_t
         V += alpha * increment
         if sweeps is not None and sweep + 1 >= sweeps:
             return V
+        if ignore_theta and sweep + 1 < 3000:
+            continue
         if np.max(np.abs(alpha * increment)) <= theta and not online:
             return V
         if online and sweep > 20000:
@@ -306,6 +308,10 @@ def batch_no_discount(*args):
     return _batch(*args, no_gamma=True)
 
 
+def batch_ignores_theta(*args):  # always 3000 sweeps
+    return _batch(*args, ignore_theta=True)
+
+
 WRONG = [
     ("04.discounted_returns", "off by one: G_t starts at R_{t+2}", returns_off_by_one),
     ("04.discounted_returns", "sums forwards", returns_forwards),
@@ -333,6 +339,7 @@ WRONG = [
     ("04.batch_predict", "MC with rewards instead of returns", batch_mc_rewards),
     ("04.batch_predict", "changes the caller's episodes", batch_changes_the_episodes),
     ("04.batch_predict", "no discount", batch_no_discount),
+    ("04.batch_predict", "ignores theta, sweeps 3000 times", batch_ignores_theta),
 ]
 
 RIGHT = [

@@ -31,6 +31,8 @@ def number(x) -> str:
         value = float(x)
     except (TypeError, ValueError):
         return repr(x)
+    if not np.isfinite(value):
+        return str(value)  # nan, inf, -inf
     if value == 0.0:
         value = 0.0
     if value == int(value) and abs(value) < 1e15:

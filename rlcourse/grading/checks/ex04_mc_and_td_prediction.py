@@ -62,7 +62,7 @@ def _batch(episodes, n_states, method, alpha, gamma, theta):
                     target = G[t]
                 increment[states[t]] += target - V[states[t]]
         V += alpha * increment
-        if np.max(np.abs(alpha * increment)) < theta:
+        if np.max(np.abs(alpha * increment)) <= theta:
             return V
     raise RuntimeError("the reference batch update did not converge")
 
@@ -196,7 +196,9 @@ def td_changes_one_state_in_the_first_episode(predict):
         s = changed[0]
         want = 0.5 + 0.1 * ((1.0 if s == 5 else 0.0) - 0.5)
         expect(np.isclose(history[1, s], want), f"seed {seed}: V of state {s} after the "
-               f"first episode is {number(history[1, s])}, expected {number(want)}")
+               f"first episode is {number(history[1, s])}, expected {number(want)}. Hint: the "
+               "last step's target is its reward alone (1 at the right end, 0 at the left): "
+               "the terminal state is worth 0, whatever V holds for it")
 
 
 @EXERCISE.check("04.predict", points=1)
@@ -326,6 +328,18 @@ def rewards_along_the_way_and_revisits(batch_predict):
                      hint="MC's targets are the discounted returns G_t of every visit "
                      "(every-visit MC); TD's are R + gamma V(S'), with V = 0 for the last "
                      "state of each episode (terminal)")
+
+
+@EXERCISE.check("04.batch_predict", points=1)
+def stops_when_the_values_stop_changing(batch_predict):
+    """with theta = 0.01 it stops after the first sweep that changes no value by more"""
+    for method in ("td", "mc"):
+        got = _batch_values(batch_predict, EXAMPLE_6_4, 3, method, alpha=0.1, theta=0.01)
+        expect_table(got, _batch(EXAMPLE_6_4, 3, method, 0.1, 1.0, 0.01), f"method "
+                     f"{method!r}, Example 6.4's batch, alpha 0.1, theta 0.01", atol=1e-9,
+                     hint="Stop after the first sweep in which no value changed by more "
+                     "than theta (the largest |alpha * increment|); do not sweep a fixed "
+                     "number of times")
 
 
 @EXERCISE.check("04.batch_predict", points=2, hidden=True)

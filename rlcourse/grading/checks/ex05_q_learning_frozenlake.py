@@ -135,10 +135,11 @@ def _same_table(q_learning, env_kwargs, n_episodes, alpha, gamma, epsilon, seed,
 
 @EXERCISE.check("05.q_learning", points=2)
 def same_table_as_the_box(q_learning):
-    """30 short episodes on the conversation's lake: the same Q as S&B's box, same seed"""
+    """30 short episodes, epsilon one value per episode: the same Q as S&B's box, same seed"""
     _same_table(q_learning, dict(is_slippery=False, reward_schedule=(1, 0, -0.01),
-                                 max_episode_steps=3), 30, 0.5, 0.9, 0.3, 3,
-                "the conversation's lake with a 3-step time limit")
+                                 max_episode_steps=3), 30, 0.5, 0.9, np.linspace(0.5, 0.1, 30),
+                3, "the conversation's lake with a 3-step time limit, epsilon falling from "
+                "0.5 to 0.1 (one value per episode)")
 
 
 @EXERCISE.check("05.q_learning", points=1)

@@ -157,7 +157,7 @@ def _same_as_the_box(td_control, method, env_kwargs, n_episodes, alpha, gamma, e
                                        initial_value)
     expect_table(returns, want_returns, f"{what}, method {method!r}: the total reward of each "
                  "episode", "Add up every reward of the episode, the last one included. "
-                 + PROTOCOL)
+                 + (hint or PROTOCOL))
     expect_table(Q, want_Q, f"{what}, method {method!r}: Q after {n_episodes} episodes",
                  hint or PROTOCOL, atol=1e-9)
 

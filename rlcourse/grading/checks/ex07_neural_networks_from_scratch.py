@@ -120,8 +120,9 @@ def _check_gradient(reinforce_gradient, W, b, s, a, R, what):
     got_dW, got_db = (np.asarray(x, dtype=float) for x in result)
     if got_db.shape == db.shape and np.allclose(got_db, -db):
         expect(False, f"{what}: your db is the negative of the right one: "
-               f"{np.round(got_db, 4).tolist()}. Hint: L = -R log pi(a|s), so "
-               "dL/dz = R * (pi - onehot(a)), not R * (onehot(a) - pi)")
+               f"{numbers(np.round(got_db, 4))}. Hint: L = -R log pi(a|s), so "
+               "dL/dz = R * (pi - onehot(a)): not R * (onehot(a) - pi), and do not forget "
+               "the factor R (here R = -1)")
     expect_table(got_db, db, f"{what}: db (hint: dL/dz = R * (softmax(s @ W + b) - onehot(a)))")
     if got_dW.shape == dW.T.shape and got_dW.shape != dW.shape:
         expect(False, f"{what}: dW has shape {got_dW.shape} but W has shape {W.shape}: "
