@@ -1,5 +1,5 @@
 # Conda users: `conda env create -f environment.yml && conda activate rlcourse && rlcourse lab`
-# (or, in any environment, `python tools/setup.py`).
+# (or, in any environment, `python3 tools/setup.py`).
 # The pip section must list exactly the dependencies of pyproject.toml (and its dev extra),
 # installed with constraints.txt (the exact versions CI tested), and python must be the
 # version CI tested; tests/test_packaging.py checks all three.

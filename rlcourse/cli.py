@@ -73,7 +73,7 @@ def cmd_lab(args):
     from rlcourse import lab
 
     if importlib.util.find_spec("jupyterlab") is None:
-        raise UsageError("JupyterLab is not installed: run `python tools/setup.py` in the "
+        raise UsageError("JupyterLab is not installed: run `python3 tools/setup.py` in the "
                          "course folder (or `pip install -e \".[dev]\"`)")
     return lab.run(args.jupyter_args, course_root())
 

@@ -90,7 +90,7 @@ def doctor(render: bool = True) -> Report:
                    f"{len(differ)} differ (" + ", ".join(f"{n} {i}, CI tested {t}"
                                                         for n, i, t in differ[:4])
                    + (", ..." if len(differ) > 4 else "") + "): the course works, some stored "
-                   "outputs may differ in the last digits; python tools/setup.py installs "
+                   "outputs may differ in the last digits; python3 tools/setup.py installs "
                    "CI's versions")
     mujoco_version = report.versions.get("mujoco", "missing")
     if mujoco_version not in ("missing", "unknown"):

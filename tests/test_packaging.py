@@ -68,7 +68,7 @@ def test_constraints_pin_every_dependency_within_pyproject_ranges():
         if requirement.marker is not None and not requirement.marker.evaluate():
             continue
         name = canonicalize_name(requirement.name)
-        assert name in pins, f"constraints.txt does not pin {name}: python tools/setup.py --write-constraints"
+        assert name in pins, f"constraints.txt does not pin {name}: python3 tools/setup.py --write-constraints"
         assert requirement.specifier.contains(pins[name], prereleases=True), \
             f"constraints.txt pins {name}=={pins[name]}, outside pyproject.toml's {requirement}"
 
@@ -101,8 +101,8 @@ def test_installed_versions_are_the_recorded_ones():
         if Version(installed).public != version:
             differ.append(f"{name} {installed} (recorded {version})")
     assert not differ, ("installed versions differ from constraints.txt: run "
-                        "`python tools/setup.py`, or record new ones with "
-                        "`python tools/setup.py --write-constraints`: " + ", ".join(differ))
+                        "`python3 tools/setup.py`, or record new ones with "
+                        "`python3 tools/setup.py --write-constraints`: " + ", ".join(differ))
 
 
 def test_mujoco_is_pinned_below_3_12():
@@ -119,7 +119,7 @@ def test_readme_quick_start_is_two_commands_and_ci_runs_them():
     ci_lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     for command in commands:
         assert command.strip() in ci_lines, f".ci/run must run the README's {command!r}"
-    assert commands[0] == "python tools/setup.py" and (ROOT / "tools" / "setup.py").is_file()
+    assert commands[0] == "python3 tools/setup.py" and (ROOT / "tools" / "setup.py").is_file()
 
 
 def test_notebooks_are_small():

@@ -1,8 +1,11 @@
 """Set up the course and open it: the README's first command.
 
-    python tools/setup.py [LAB OPTIONS ...]
+    python3 tools/setup.py [LAB OPTIONS ...]
 
-Needs only Python 3.10+ with pip (it does not need rlcourse installed). In order:
+Needs only Python 3.10+ (it does not need rlcourse installed). It installs into the
+Python that runs it; where that is the operating system's own Python, which pip may not
+change (Debian, Ubuntu), it makes a virtual environment `.venv` in the course folder and
+continues in it. In order:
 
 1. PyTorch: an installed torch is kept. Otherwise the version CI tested is installed; on
    Linux without an NVIDIA driver from PyTorch's CPU wheel index (a plain `pip install torch`
@@ -16,7 +19,7 @@ Needs only Python 3.10+ with pip (it does not need rlcourse installed). In order
 4. `rlcourse lab LAB OPTIONS`: JupyterLab on notebooks/00_start_here.ipynb (under CI, set by
    CI services, it only reports that the course is installed).
 
-Maintainers: `python tools/setup.py --write-constraints` records the versions installed now
+Maintainers: `python3 tools/setup.py --write-constraints` records the versions installed now
 (run it in CI's environment after changing a dependency) into constraints.txt.
 """
 
@@ -84,16 +87,37 @@ def check_python():
         fail(f"the course needs Python 3.10 or newer; this is {platform.python_version()} "
              f"({sys.executable}). Install a newer Python (or `conda env create -f "
              "environment.yml`) and run this again with it.")
+
+
+def check_pip():
     if subprocess.call([sys.executable, "-m", "pip", "--version"], stdout=subprocess.DEVNULL,
                        stderr=subprocess.DEVNULL) != 0:
         fail(f"{sys.executable} has no pip: run `{sys.executable} -m ensurepip --upgrade` "
              "(Debian/Ubuntu: `apt-get install python3-pip python3-venv`), then this again.")
+
+
+def in_virtual_environment():
+    return sys.prefix != getattr(sys, "base_prefix", sys.prefix) or bool(os.environ.get("CONDA_PREFIX"))
+
+
+def externally_managed():
+    """Whether pip may not install into this Python (PEP 668: Debian's and Ubuntu's python3)."""
     managed = Path(sysconfig.get_path("stdlib")) / "EXTERNALLY-MANAGED"
-    in_venv = sys.prefix != getattr(sys, "base_prefix", sys.prefix) or os.environ.get("CONDA_PREFIX")
-    if managed.exists() and not in_venv:
-        fail("this Python belongs to the operating system, which does not let pip install "
-             "into it. Make a virtual environment for the course and run this again in it:\n\n"
-             "    python3 -m venv .venv && . .venv/bin/activate && python tools/setup.py\n")
+    return managed.exists() and not in_virtual_environment()
+
+
+def rerun_in_venv(argv):
+    """Make (or reuse) .venv in the course folder and run this script again with its Python."""
+    venv = ROOT / ".venv"
+    python = venv / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
+    if not python.exists():
+        say(f"This Python ({sys.executable}) belongs to the operating system, which does not "
+            f"let pip install into it: making a virtual environment for the course in {venv}")
+        if subprocess.call([sys.executable, "-m", "venv", str(venv)]) != 0 or not python.exists():
+            fail("could not make the virtual environment. Debian/Ubuntu: `apt-get install "
+                 "python3-venv`, then run this again.")
+    say(f"Continuing with {python} (next time, `. .venv/bin/activate` first)")
+    return subprocess.call([str(python), str(Path(__file__).resolve()), *argv], cwd=ROOT)
 
 
 def install_torch(wanted):
@@ -168,10 +192,10 @@ def write_constraints():
 
     visit("rlcourse", ("dev",))
     header = [
-        "# The exact versions CI tested, which `python tools/setup.py` installs",
+        "# The exact versions CI tested, which `python3 tools/setup.py` installs",
         "# (`pip install -e \".[dev]\" -c constraints.txt`), so that the notebooks' outputs",
         "# match the stored ones. Recorded in CI's environment by",
-        "# `python tools/setup.py --write-constraints`; tests/test_packaging.py checks that",
+        "# `python3 tools/setup.py --write-constraints`; tests/test_packaging.py checks that",
         "# they agree with pyproject.toml and environment.yml.",
         f"# python {sys.version_info[0]}.{sys.version_info[1]}",
     ]
@@ -189,12 +213,15 @@ def main(argv):
         print(__doc__)
         return 0
     check_python()
+    if externally_managed():
+        return rerun_in_venv(argv)
+    check_pip()
     say(f"Python {platform.python_version()} at {sys.executable}")
     torch_line = install_torch(pins()["torch"])
     install_course(torch_line)
     say("Checking the installation: rlcourse doctor")
     if subprocess.call([sys.executable, "-m", "rlcourse.cli", "doctor"], cwd=ROOT) != 0:
-        fail("set-up is not complete: apply the fixes above and run `python tools/setup.py` "
+        fail("set-up is not complete: apply the fixes above and run `python3 tools/setup.py` "
              "again (or start the course anyway with `rlcourse lab`).")
     scripts = Path(sysconfig.get_path("scripts"))
     on_path = shutil.which("rlcourse")
