@@ -150,7 +150,8 @@ def test_leftover_temporary_files_are_removed_on_start(tmp_path, capsys):
         path.write_bytes(b"half a file")
     capsys.readouterr()
     assert train("--algo", "elite", "--out", out, "--resume", "--iterations", 2) == 0
-    assert "removed 3 unfinished temporary file(s)" in capsys.readouterr().err
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("resuming") and "removed 3 unfinished temporary file(s)" in lines[1]
     assert not any(path.exists() for path in leftovers)
 
 

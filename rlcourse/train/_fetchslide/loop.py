@@ -113,8 +113,11 @@ def _resumed_run(state, keys):
             if k in state}
 
 
-def train_loop(algorithm, args, out, stop):
-    """Run `algorithm` until its budget, a time limit or a stop; returns the run's summary."""
+def train_loop(algorithm, args, out, stop, removed=()):
+    """Run `algorithm` until its budget, a time limit or a stop; returns the run's summary.
+
+    `removed`: the leftover temporary files cleaned from `out`, reported after the first
+    line (which, for a resumed run, says where it resumes)."""
     from rlcourse.fetchslide import save_file
     from rlcourse.progress import progress
 
@@ -132,6 +135,10 @@ def train_loop(algorithm, args, out, stop):
               f"{format_seconds(run['train_seconds'])} of training); "
               f"{max(0, target - run['steps'])} steps left of {target}"
               + algorithm.resume_note(args), file=sys.stderr, flush=True)
+    if removed:
+        print(f"removed {len(removed)} unfinished temporary file(s) in {out} "
+              f"({', '.join(sorted(removed)[:3])}{', ...' if len(removed) > 3 else ''})",
+              file=sys.stderr)
     every = args.checkpoint_minutes or opts.CHECKPOINT_MINUTES
     eval_seeds = list(range(EVAL_SEED_START, EVAL_SEED_START + settings["eval_episodes"]))
 
@@ -451,10 +458,11 @@ def run(args):
     from rlcourse.train._fetchslide.runfolder import check_fresh, clean_temporaries
 
     out = opts.validate(args)
+    removed = []
     if out.is_dir():
-        clean_temporaries(out)
+        removed = clean_temporaries(out, quiet=True)
         if not args.resume:
             check_fresh(out)
     with Stop() as stop:
         algorithm = (HerRun if args.algo == "her" else EliteRun)(args, out)
-        return train_loop(algorithm, args, out, stop)
+        return train_loop(algorithm, args, out, stop, removed)

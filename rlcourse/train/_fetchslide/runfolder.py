@@ -26,9 +26,9 @@ RUN_FILES = (CHECKPOINT, EVAL_CSV, ITERATION_CSV, "policy.pt", "best_policy.pt",
              KEPT)
 
 
-def clean_temporaries(out):
+def clean_temporaries(out, quiet=False):
     """Remove the ``*.tmp`` files an interrupted write left in `out` (and its snapshot and
-    checkpoint folders); returns their names."""
+    checkpoint folders); returns their names (and says so on stderr unless `quiet`)."""
     out = Path(out)
     removed = []
     for folder in (out, out / SNAPSHOTS, out / KEPT):
@@ -37,7 +37,7 @@ def clean_temporaries(out):
                 if path.is_file():
                     path.unlink()
                     removed.append(str(path.relative_to(out)))
-    if removed:
+    if removed and not quiet:
         print(f"removed {len(removed)} unfinished temporary file(s) in {out} "
               f"({', '.join(sorted(removed)[:3])}{', ...' if len(removed) > 3 else ''})",
               file=sys.stderr)
