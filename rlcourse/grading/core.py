@@ -63,12 +63,13 @@ def clean_message(text: str) -> str:
 
 
 def number(x) -> str:
-    """A number as a student writes it: ``0.5``, ``3``, ``-1.25e-07``; never ``-0``."""
+    """A number as a student writes it: ``0.5``, ``3``, ``-1.25e-07``; never ``-0`` (and
+    below 5e-10 in size, ``0``)."""
     try:
         value = float(x)
     except (TypeError, ValueError):
         return clean_message(repr(x))
-    if value == 0:
+    if abs(value) < 5e-10:  # rounding noise of a sum that should be 0: no "-1e-17"
         return "0"
     if value == int(value) and abs(value) < 1e15:
         return str(int(value))

@@ -80,12 +80,14 @@ class Peer:
         self._next_grad = 1
         self.on_reply = None          # grader side: called with each reply's extras
         self.callback_errors = {}     # grader side: id -> exception raised by a check's callable
+        self.requests = 0             # requests sent (a check's calls into the student process)
 
     # asking -------------------------------------------------------------------------------
     def request(self, op, target, args=(), kwargs=None, extra=None):
         blobs, originals = [], []
         payload = self.codec.encode((tuple(args), tuple((kwargs or {}).items())), blobs,
                                     originals)
+        self.requests += 1
         message = {"op": op, "t": target, "a": payload}
         if extra:
             message["x"] = extra

@@ -143,13 +143,17 @@ def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot
 
     session = _Session(cells, exercise.library, timeout=timeout, memory_mb=memory_mb,
                        sandboxed=sandbox_on, slot=slot, processes=processes, disk_mb=disk_mb)
+    cpu = time.process_time()
     try:
         failure = session.run_cells()
         if failure is None:
             failure = _run_checks(session, checks, report, library)
+            report["student_cpu_s"] = session.student_cpu()
     finally:
         session.close()
     report["cell_seconds"] = round(session.cell_seconds, 4)
+    report["cell_cpu_s"] = round(session.cell_cpu, 4)
+    report["grader_cpu_s"] = round(time.process_time() - cpu, 4)
     if failure:
         report["error"] = failure
         for item in report["checks"]:
@@ -215,12 +219,14 @@ def _run_checks(session, checks, report, library):
         if library_name:
             tripped.setdefault(problem, library_name)
         session.library_calls.clear()
+        calls = session.peer.requests
         try:
             outcome = check.outcome(obj)
         except (PeerDied, PeerTimeout) as error:
             return session.failure(error, f"the check {name}")
         if session.library_calls:
             tripped.setdefault(problem, sorted(session.library_calls)[0])
+        item["calls"] = session.peer.requests - calls  # round trips to the student process
         item["passed"] = bool(outcome["passed"])
         item["message"] = outcome["message"][:1000]
         if outcome["blame"] == "check":
@@ -269,7 +275,7 @@ class _Session:
 
         self.cells, self.timeout, self.memory_mb = cells, timeout, memory_mb
         self.disk_mb = disk_mb
-        self.cell_errors, self.cell_seconds, self.where = [], 0.0, ""
+        self.cell_errors, self.cell_seconds, self.cell_cpu, self.where = [], 0.0, 0.0, ""
         self.library_calls = set()
         self.process = sandbox.start(timeout=timeout, memory_mb=memory_mb,
                                               processes=processes, disk_mb=disk_mb,
@@ -305,6 +311,7 @@ class _Session:
             if not isinstance(outcome, dict):
                 return "the grading process sent a malformed answer"
             self.cell_seconds += float(outcome.get("seconds", 0.0) or 0.0)
+            self.cell_cpu += float(outcome.get("cpu", 0.0) or 0.0)
             error = outcome.get("error")
             if isinstance(error, dict):
                 self.cell_errors.append({
@@ -314,6 +321,14 @@ class _Session:
                     "cell": error.get("cell"), "line": error.get("line")})
         self.where = "while running the checks"
         return None
+
+    def student_cpu(self):
+        """CPU seconds the student process has used (as it says), or None."""
+        try:
+            stats = self.peer.request("stats", None, ())
+            return round(float(stats["cpu"]), 4)
+        except Exception:  # noqa: BLE001  (only a measurement)
+            return None
 
     def lookup(self, name):
         """``(object, library name or None)`` from the notebook's namespace, or None."""

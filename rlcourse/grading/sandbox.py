@@ -14,9 +14,11 @@
   with no capabilities, no supplementary groups and no-new-privs before Python starts. So
   ``/etc/shadow`` and anything not world-readable stay unreadable, and the process limit
   (RLIMIT_NPROC counts the processes of a uid) holds per notebook.
-- memory: every process is limited to ``memory_mb`` of address space, and a watchdog
-  thread sums the resident memory of all the notebook's processes (those of its uid, or
-  the process tree without a sandbox) and kills them all when the sum passes ``memory_mb``.
+- memory: every process is limited to ``memory_mb`` of address space; the notebook's
+  processes together are held to ``memory_mb`` by a memory cgroup where the grader can
+  make one (cgroup v1, `MemoryCgroup`), and in any case by a watchdog thread that sums the
+  resident memory of all of them (those of its uid, or the process tree without a sandbox)
+  and kills them all when the sum passes ``memory_mb``.
 
 Without a working bubblewrap `available` says why and the grader refuses, unless the
 instructor asked for ``--no-sandbox``: then the notebook runs as the grader's user in a
@@ -276,6 +278,84 @@ class StudentProcess:
         return f"killed by signal {-code}" if code < 0 else f"exit status {code}"
 
 
+class MemoryCgroup:
+    """A cgroup (v1 memory controller) holding one notebook's processes, when this machine
+    lets the grader make one: the kernel then holds the memory limit across all of them
+    (the watchdog stays as a second line). `make` returns None where none can be made."""
+
+    ROOT = Path("/sys/fs/cgroup/memory")
+    _count = 0
+
+    def __init__(self, path, limit):
+        self.path, self.limit = path, limit
+
+    @classmethod
+    def make(cls, limit_bytes):
+        parent = cls._parent()
+        if parent is None:
+            return None
+        cls._count += 1
+        path = parent / f"rlcourse-grade-{os.getpid()}-{cls._count}"
+        try:
+            path.mkdir()
+            (path / "memory.limit_in_bytes").write_text(str(int(limit_bytes)))
+            swap = path / "memory.memsw.limit_in_bytes"
+            if swap.exists():
+                try:
+                    swap.write_text(str(int(limit_bytes)))
+                except OSError:
+                    pass
+        except OSError:
+            try:
+                path.rmdir()
+            except OSError:
+                pass
+            return None
+        return cls(path, limit_bytes)
+
+    @classmethod
+    def _parent(cls):
+        try:
+            for line in Path("/proc/self/cgroup").read_text().splitlines():
+                _, controllers, where = line.split(":", 2)
+                if "memory" in controllers.split(","):
+                    parent = cls.ROOT / where.lstrip("/")
+                    if parent.is_dir() and os.access(parent, os.W_OK):
+                        return parent
+        except OSError:
+            pass
+        return cls.ROOT if cls.ROOT.is_dir() and os.access(cls.ROOT, os.W_OK) else None
+
+    def add(self, pid):
+        try:
+            (self.path / "cgroup.procs").write_text(str(pid))
+            return True
+        except OSError:
+            return False
+
+    def killed_for_memory(self):
+        try:
+            for line in (self.path / "memory.oom_control").read_text().splitlines():
+                if line.startswith("oom_kill ") and int(line.split()[1]) > 0:
+                    return True
+            return int((self.path / "memory.max_usage_in_bytes").read_text()) >= self.limit
+        except (OSError, ValueError):
+            return False
+
+    def close(self):
+        for _ in range(50):
+            try:
+                self.path.rmdir()
+                return
+            except OSError:
+                try:
+                    for pid in (self.path / "cgroup.procs").read_text().split():
+                        os.kill(int(pid), signal.SIGKILL)
+                except (OSError, ValueError):
+                    pass
+                time.sleep(0.02)
+
+
 def _proc_entries():
     try:
         return [int(name) for name in os.listdir("/proc") if name.isdigit()]
@@ -375,17 +455,22 @@ class Zygote:
         return json.loads(line)["pid"]
 
     def clear(self):
-        """Kill every process of the job's uid except the zygote."""
-        for _ in range(3):
+        """Kill every process of the job's uid except the zygote. When some keep coming
+        back (a fork loop racing the kills), the whole sandbox goes: the kernel kills every
+        process of its PID namespace, and the next notebook gets a new zygote."""
+        for _ in range(20):
             pids = [p for p in _pids_of_uid(self.uid) if p != self.pid]
             if not pids:
-                return
+                return True
             for pid in pids:
                 try:
                     os.kill(pid, signal.SIGKILL)
                 except OSError:
                     pass
             time.sleep(0.01)
+        self.close()
+        self.pid = None
+        return False
 
     def close(self):
         try:
@@ -431,7 +516,8 @@ class ForkedStudent(StudentProcess):
                  slot=0):
         self.memory_mb, self.sandboxed = memory_mb, True
         self.zygote = zygote(slot, processes, disk_mb)
-        self.zygote.clear()
+        if not self.zygote.clear():
+            self.zygote = zygote(slot, processes, disk_mb)
         self.uid = self.zygote.uid
         self.logs = Path(tempfile.mkdtemp(prefix="rlcourse-grade-"))
         ours, theirs = socket.socketpair()
@@ -445,6 +531,10 @@ class ForkedStudent(StudentProcess):
             finally:
                 theirs.close()
         self.process = None
+        self.cgroup = MemoryCgroup.make(memory_mb * 2**20)
+        if self.cgroup is not None:
+            for pid in self._pids():  # the child waits for its job: nothing ran yet
+                self.cgroup.add(pid)
         self._stop = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, daemon=True)
         self._watchdog.start()
@@ -466,6 +556,14 @@ class ForkedStudent(StudentProcess):
     def kill(self):
         self.zygote.clear()
 
+    @property
+    def memory_exceeded(self):
+        return self._over or (self.cgroup is not None and self.cgroup.killed_for_memory())
+
+    @memory_exceeded.setter
+    def memory_exceeded(self, value):
+        self._over = value
+
     def close(self):
         self._stop.set()
         try:
@@ -476,6 +574,8 @@ class ForkedStudent(StudentProcess):
         while self._pids() and time.monotonic() < deadline:
             time.sleep(0.02)
         self.kill()
+        if self.cgroup is not None:
+            self.cgroup.close()
         shutil.rmtree(self.logs, ignore_errors=True)
 
     def status(self):

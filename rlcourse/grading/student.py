@@ -32,7 +32,8 @@ class Student:
     def __init__(self, sock):
         self.peer = rpc.Peer(wire.Channel(sock), "student",
                              handlers={"job": self.job, "run_cell": self.run_cell,
-                                       "lookup": self.lookup, "bye": self.bye},
+                                       "lookup": self.lookup, "stats": self.stats,
+                                       "bye": self.bye},
                              describe=self.where)
         self.peer._extend_reply = self._extend_reply
         self.cells, self.shell, self.current = [], None, 0
@@ -49,25 +50,25 @@ class Student:
         from rlcourse.grading.core import clean_message
 
         self.current = index
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), _cpu()
         error = None
         try:
             outcome = self.shell.run_cell(self.cells[index], store_history=False)
             error = outcome.error_in_exec or outcome.error_before_exec
         except BaseException as exc:  # noqa: BLE001  (the shell itself stopped)
             error = exc
-        seconds = time.perf_counter() - start
+        seconds, cpu = time.perf_counter() - start, _cpu() - cpu
         sys.stdout.flush()
         sys.stderr.flush()
         if error is None:
-            return {"seconds": seconds}
+            return {"seconds": seconds, "cpu": cpu}
         info = {"type": type(error).__name__, "message": clean_message(str(error)),
                 "bases": rpc._bases(error) if isinstance(error, Exception) else [],
                 "not_implemented": isinstance(error, NotImplementedError)}
         info.update(self.where(error))
         if isinstance(error, OSError):
             info["errno"] = error.errno
-        return {"seconds": seconds, "error": info}
+        return {"seconds": seconds, "cpu": cpu, "error": info}
 
     def lookup(self, name):
         namespace = self.shell.user_ns
@@ -76,6 +77,10 @@ class Student:
         value = namespace[name]
         library = getattr(value, "__rlcourse_library__", None)
         return {"value": value, "library": library if isinstance(library, str) else None}
+
+    def stats(self):
+        """CPU seconds this process and its children used, all told."""
+        return {"cpu": _cpu()}
 
     def bye(self):
         sys.stdout.flush()
@@ -143,6 +148,14 @@ class Student:
         if self.library_calls:
             reply["lib"] = sorted(self.library_calls)
             self.library_calls.clear()
+
+
+def _cpu():
+    import resource
+
+    own, children = (resource.getrusage(resource.RUSAGE_SELF),
+                     resource.getrusage(resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 class _AfterImport:

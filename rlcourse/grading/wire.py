@@ -25,7 +25,7 @@ its own objects (`Codec.apply_writeback`).
 import json
 import struct
 
-MAX_MESSAGE = 1 << 30          # bytes a peer may send in one message
+MAX_MESSAGE = 256 << 20        # bytes a peer may send in one message
 BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
 
@@ -46,6 +46,8 @@ class Channel:
 
     def __init__(self, sock):
         self.sock = sock
+        self.buffer = bytearray()
+        self._timeout = "unset"
 
     def send(self, message, blobs=()):
         self.sock.sendall(pack(message, list(blobs)))
@@ -53,24 +55,25 @@ class Channel:
     def _read(self, n, deadline):
         import time
 
-        chunks, left = [], n
-        while left:
+        while len(self.buffer) < n:
+            timeout = None
             if deadline is not None:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
+                timeout = deadline - time.monotonic()
+                if timeout <= 0:
                     raise TimeoutError("no answer in time")
-                self.sock.settimeout(remaining)
-            else:
-                self.sock.settimeout(None)
+            if timeout != self._timeout:
+                self.sock.settimeout(timeout)
+                self._timeout = timeout
             try:
-                chunk = self.sock.recv(min(left, 1 << 22))
+                chunk = self.sock.recv(max(n - len(self.buffer), 1 << 16))
             except TimeoutError:
                 raise TimeoutError("no answer in time") from None
             if not chunk:
                 raise EOFError("the other process closed the connection")
-            chunks.append(chunk)
-            left -= len(chunk)
-        return b"".join(chunks)
+            self.buffer += chunk
+        out = bytes(self.buffer[:n])
+        del self.buffer[:n]
+        return out
 
     def recv(self, deadline=None):
         (size,) = struct.unpack(">Q", self._read(8, deadline))
@@ -194,8 +197,7 @@ class Codec:
                     "b": len(blobs) - 1, "ro": not value.flags.writeable}
         if kind is np.random.Generator and type(value.bit_generator).__name__ in BIT_GENERATORS:
             index = self._remember(value, memo, mutables)
-            return {"$": "rng", "i": index,
-                    "s": self._enc(value.bit_generator.state, blobs, {}, None, None)}
+            return {"$": "rng", "i": index, "s": self._rng_state(value, blobs)}
         torch = _torch()
         if torch is not None:
             if isinstance(value, torch.Tensor) and type(value) in (torch.Tensor,
@@ -218,6 +220,21 @@ class Codec:
                 return {"$": "env", "spec": spec}
         return {"$": "ref", "id": self.export(value), "t": _type_name(value),
                 "c": callable(value)}
+
+    def _rng_state(self, generator, blobs):
+        state = generator.bit_generator.state
+        if state.get("bit_generator") in ("PCG64", "PCG64DXSM"):  # plain ints: as they are
+            return {"raw": state}
+        return self._enc(state, blobs, {}, None, None)
+
+    def _rng_decode(self, data, blobs):
+        if isinstance(data, dict) and "raw" in data and "$" not in data:
+            state = data["raw"]
+            if not isinstance(state, dict) or not isinstance(state.get("state"), dict) or \
+                    not all(type(v) is int for v in state["state"].values()):
+                raise WireError("malformed generator state")
+            return state
+        return self._dec(data, blobs, [], None, None, None)
 
     def _remember(self, value, memo, mutables):
         memo[id(value)] = len(memo)
@@ -300,7 +317,7 @@ class Codec:
                 array.flags.writeable = False
             return array
         if tag == "rng":
-            state = self._dec(data["s"], blobs, [], None, None, None)
+            state = self._rng_decode(data["s"], blobs)
             name = state.get("bit_generator") if isinstance(state, dict) else None
             if name not in BIT_GENERATORS:
                 raise WireError(f"unknown bit generator {name!r}")
@@ -342,7 +359,7 @@ class Codec:
             return {"$": "nd", "d": value.dtype.str, "s": list(value.shape),
                     "b": len(blobs) - 1}
         if isinstance(value, np.random.Generator):
-            return {"$": "rng", "s": self._enc(value.bit_generator.state, blobs, {}, None, None)}
+            return {"$": "rng", "s": self._rng_state(value, blobs)}
         if torch is not None and isinstance(value, torch.Tensor):
             out = _tensor_fields(value, blobs)
             if value.grad is not None:
@@ -383,7 +400,7 @@ class Codec:
                 if new.shape == original.shape and original.flags.writeable:
                     np.copyto(original, new, casting="unsafe")
             elif tag == "rng" and isinstance(original, np.random.Generator):
-                original.bit_generator.state = self._dec(state["s"], blobs, [], None, None, None)
+                original.bit_generator.state = self._rng_decode(state["s"], blobs)
             elif tag == "tensor" and torch is not None and isinstance(original, torch.Tensor):
                 new = _tensor(state, blobs)
                 with torch.no_grad():
