@@ -148,3 +148,19 @@ def test_categorical_axes_are_checked_too():
     problems = figure_problems(fig)
     assert any("runs past the y-limits" in p for p in problems)
     plt.close(fig)
+
+
+def test_plot_runs_can_label_its_band():
+    from rlcourse.plotting.curves import band_name, plot_runs
+
+    fig, ax = _fig()
+    runs = np.random.default_rng(0).normal(size=(5, 20))
+    plot_runs(ax, np.arange(20), runs, "mean", band="minmax", band_label=True)
+    ax.set(title="five runs", xlabel="episode", ylabel="return")
+    legend_outside(ax)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["mean", "min to max over 5 runs"]
+    assert figure_problems(fig) == []
+    assert band_name("std", 3) == "$\\pm$ 1 std over 3 runs"
+    with pytest.raises(ValueError):
+        band_name("iqr", 3)
+    plt.close(fig)

@@ -18,8 +18,9 @@ with nothing drawn on it count separately):
   corner the data leave empty);
 - no line runs off the top or bottom of the y-limits, unless the title says so ("cut",
   "clipped" or "zoomed");
-- a shaded band (`fill_between`) says what it is: a legend entry, or its title, labels or
-  legend mention std, min/max, CI, interval, quantile, percentile, error or band;
+- a shaded band (`fill_between`, violins) says what it is: a legend entry, or its title,
+  labels or legend mention std, min/max, CI, interval, quantile, percentile, error, band,
+  distribution or density;
 - an axis with nothing on it is removed or turned off.
 """
 
@@ -31,7 +32,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 _BAND_WORDS = re.compile(r"std|standard dev|min|max|\bci\b|confidence|interval|quantile|"
-                         r"percentile|error|band|shaded|spread|range", re.IGNORECASE)
+                         r"percentile|error|band|shaded|spread|range|distribution|density", re.IGNORECASE)
 _CUT_WORDS = re.compile(r"\bcut\b|clipped|zoom", re.IGNORECASE)
 
 

@@ -13,10 +13,21 @@ def smooth(values, window: int):
     return np.apply_along_axis(lambda row: np.convolve(row, kernel, mode="valid"), -1, values)
 
 
-def plot_runs(ax, x, runs, label, band="std", color=None, window=1):
+def band_name(band, n_runs) -> str:
+    """What a band of `plot_runs` shows, for its legend entry: "+- 1 std over 20 runs"."""
+    if band == "std":
+        return f"$\\pm$ 1 std over {n_runs} runs"
+    if band == "minmax":
+        return f"min to max over {n_runs} runs"
+    raise ValueError(f"band must be 'std' or 'minmax', got {band!r}")
+
+
+def plot_runs(ax, x, runs, label, band="std", color=None, window=1, band_label=None):
     """Plot the mean of `runs` (shape: runs x points) against `x`, with a shaded band.
 
     `band` is ``"std"`` (mean +- one standard deviation), ``"minmax"`` or None.
+    `band_label` labels the band in the legend: a string, or True for `band_name`'s
+    ("+- 1 std over 20 runs"); a band must say what it is, here or in the title.
     Returns the line.
     """
     runs = smooth(np.atleast_2d(np.asarray(runs, dtype=float)), window)
@@ -28,7 +39,10 @@ def plot_runs(ax, x, runs, label, band="std", color=None, window=1):
             low, high = mean - runs.std(axis=0), mean + runs.std(axis=0)
         else:
             low, high = runs.min(axis=0), runs.max(axis=0)
-        ax.fill_between(x, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
+        if band_label is True:
+            band_label = band_name(band, runs.shape[0])
+        ax.fill_between(x, low, high, color=line.get_color(), alpha=0.2, linewidth=0,
+                        label=band_label or None)
     return line
 
 
