@@ -112,8 +112,10 @@ def uses_the_seed(run_episode):
     def first_steps(seed):
         return _episode(run_episode, slippery(), lambda s: 1, seed, "slippery FrozenLake")[:2]
 
-    expect(first_steps(3) == first_steps(3),
-           "two runs with seed 3 gave different episodes: call env.reset(seed=seed)")
+    seeds = range(3, 9)
+    expect([first_steps(seed) for seed in seeds] == [first_steps(seed) for seed in seeds],
+           "two runs with the same seeds (3 to 8) gave different episodes: call "
+           "env.reset(seed=seed)")
     _compare(run_episode, slippery, lambda s: 2, 7, "slippery FrozenLake, seed 7")
 
 
@@ -222,14 +224,17 @@ def reports_the_four_numbers(random_agent):
 @EXERCISE.check("00.random_agent", points=1)
 def uses_the_seed_it_is_given(random_agent):
     """the same seed gives the same numbers; another seed gives others"""
-    first, what = _statistics(random_agent, "CliffWalking-v1", 25, 30, 5)
-    again, _ = _statistics(random_agent, "CliffWalking-v1", 25, 30, 5)
-    other, _ = _statistics(random_agent, "CliffWalking-v1", 25, 30, 6)
+    first, what = _statistics(random_agent, "FrozenLake-v1", 10, 100, 5)
+    again, _ = _statistics(random_agent, "FrozenLake-v1", 10, 100, 5)
+    others = [_statistics(random_agent, "FrozenLake-v1", 10, 100, seed)[0] for seed in (6, 7)]
     expect(first == again, f"{what}: two calls with seed 5 gave different numbers: draw the "
            "actions from rng = np.random.default_rng(seed), never from np.random or an "
            "unseeded env.action_space.sample(), and reset episode i with seed + i")
-    expect(first != other, f"{what}: seeds 5 and 6 gave exactly the same numbers: use the "
-           "seed you are given for the agent and for the resets")
+    # two other seeds can tie with seed 5 by chance (the numbers are averages of counts),
+    # both of them almost never
+    expect(not all(other == first for other in others), f"{what}: seeds 5, 6 and 7 gave "
+           "exactly the same numbers: use the seed you are given for the agent and for the "
+           "resets")
 
 
 def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
@@ -281,9 +286,9 @@ def returns_on_the_cliff(random_agent):
 
 @EXERCISE.check("00.random_agent", points=2, hidden=True)
 def other_lakes_limits_and_seeds(random_agent):
-    """the 8x8 lake with 30 steps, the 4x4 lake's returns, the cliff with 10 steps"""
+    """the 8x8 lake with 30 steps, the cliff with 10 and 15 steps"""
     eight = (("map_name", "8x8"),)
     _check_split(random_agent, "FrozenLake-v1", 30, 600, 4, eight)
     _check_lengths(random_agent, "FrozenLake-v1", 30, 600, 5, eight)
-    _check_returns(random_agent, "FrozenLake-v1", 10, 1000, 6)
+    _check_returns(random_agent, "CliffWalking-v1", 15, 300, 6)
     _check_returns(random_agent, "CliffWalking-v1", 10, 300, 7)

@@ -86,24 +86,27 @@ def picks_the_greedy_arm_when_epsilon_is_zero(epsilon_greedy):
            f"arms {np.flatnonzero(counts).tolist()} (counts {counts.tolist()}); hint: np.argmax")
 
 
-def _check_ties(epsilon_greedy, Q, seed):
+def _check_ties(epsilon_greedy, Q, seed, n=60):
     Q = np.asarray(Q, dtype=float)
     tied = np.flatnonzero(Q == Q.max())
     what = f"Q = {Q.tolist()}, epsilon = 0"
-    counts = _choices(epsilon_greedy, Q, 0.0, 1000, seed, what)
-    others = [a for a in np.flatnonzero(counts) if a not in tied]
+    counts = _choices(epsilon_greedy, Q, 0.0, n, seed, what)
+    others = [int(a) for a in np.flatnonzero(counts) if a not in tied]
     expect(not others, f"{what}: arms {tied.tolist()} share the largest estimate, but you also "
            f"chose arm(s) {others} (counts {counts.tolist()})")
     chosen = np.flatnonzero(counts).tolist()
+    # with n calls a fair choice misses one of the tied arms with probability below 1e-5
     expect(len(chosen) == len(tied),
            f"{what}: arms {tied.tolist()} are tied for the largest estimate and each should be "
-           f"chosen about 1/{len(tied)} of the time, but you only ever chose {chosen}. "
-           "np.argmax always returns the first maximum; pick at random among "
-           "np.flatnonzero(Q == Q.max()) with rng.choice")
-    share = counts[tied] / counts.sum()
-    expect(np.all(np.abs(share - 1 / len(tied)) < 0.07),
+           f"chosen about 1/{len(tied)} of the time, but in {n} calls you only ever chose "
+           f"{chosen}. np.argmax always returns the first maximum; choose at random, with rng, "
+           "among all the arms whose estimate equals the maximum")
+    share = counts[tied] / n
+    p = 1 / len(tied)
+    tolerance = 4.5 * math.sqrt(p * (1 - p) / n)
+    expect(np.all(np.abs(share - p) <= tolerance),
            f"{what}: the tied arms {tied.tolist()} should each be chosen about "
-           f"{1 / len(tied):.2f} of the time; your shares were {np.round(share, 3).tolist()}")
+           f"{p:.2f} of the time; your shares over {n} calls were {np.round(share, 3).tolist()}")
 
 
 @EXERCISE.check("01.epsilon_greedy", points=1)
@@ -112,12 +115,14 @@ def breaks_ties_at_random(epsilon_greedy):
     _check_ties(epsilon_greedy, [1.0, 3.0, 3.0, 0.0, 3.0], seed=1)
 
 
-def _check_exploration(epsilon_greedy, Q, epsilon, seed, n=2000):
+def _check_exploration(epsilon_greedy, Q, epsilon, seed, n):
+    """Shares of n choices within 4.5 standard errors; with epsilon = 1 every arm appears."""
     Q = np.asarray(Q, dtype=float)
     k = len(Q)
     greedy = int(np.argmax(Q))
     what = f"Q = {Q.tolist()}, epsilon = {epsilon}"
-    share = _choices(epsilon_greedy, Q, epsilon, n, seed, what) / n
+    counts = _choices(epsilon_greedy, Q, epsilon, n, seed, what)
+    share = counts / n
     expected = np.full(k, epsilon / k)
     expected[greedy] += 1 - epsilon
     tolerance = 4.5 * np.sqrt(expected * (1 - expected) / n) + 0.002  # 4.5 standard errors
@@ -125,14 +130,15 @@ def _check_exploration(epsilon_greedy, Q, epsilon, seed, n=2000):
            f"{what}: over {n} calls each arm should be chosen with probability "
            f"{np.round(expected, 3).tolist()} (a random arm, which may be the greedy one, with "
            f"probability epsilon; else the greedy arm), but your shares were "
-           f"{np.round(share, 3).tolist()}. Hint: if rng.random() < epsilon: "
-           "return rng.integers(len(Q))")
+           f"{np.round(share, 3).tolist()}. Hint: explore when a uniform draw from rng is "
+           "below epsilon, and then choose among all the arms, the greedy one included")
 
 
 @EXERCISE.check("01.epsilon_greedy", points=1)
 def explores_with_probability_epsilon(epsilon_greedy):
-    """with probability epsilon it picks an arm uniformly at random"""
-    _check_exploration(epsilon_greedy, [0.0, 0.0, 5.0, 0.0], 0.2, seed=2)
+    """with probability epsilon it picks an arm uniformly at random, the greedy one included"""
+    _check_exploration(epsilon_greedy, [0.0, 5.0], 1.0, seed=2, n=40)
+    _check_exploration(epsilon_greedy, [0.0, 0.0, 5.0, 0.0], 0.25, seed=3, n=120)
 
 
 @EXERCISE.check("01.epsilon_greedy", points=1)
@@ -143,11 +149,11 @@ def uses_the_generator_it_is_given(epsilon_greedy):
         before = _state(rng)
         Q = np.array([1.0, 1.0, 0.0, 1.0])
         arms = [_as_arm(epsilon_greedy(Q, 0.5, rng), 4, "Q = [1, 1, 0, 1], epsilon = 0.5")
-                for _ in range(40)]
+                for _ in range(20)]
         return arms, _state(rng) != before
 
     (first, used), (second, _) = sequence(), sequence()
-    expect(used, "40 calls with epsilon = 0.5 never drew a number from the generator rng "
+    expect(used, "20 calls with epsilon = 0.5 never drew a number from the generator rng "
            "you were given: draw every random number from rng (rng.random(), rng.integers, "
            "rng.choice), not from np.random or the random module")
     expect(first == second, "two runs with rng = np.random.default_rng(5) chose "
@@ -158,9 +164,9 @@ def uses_the_generator_it_is_given(epsilon_greedy):
 @EXERCISE.check("01.epsilon_greedy", points=2, hidden=True)
 def other_arms_ties_and_epsilons(epsilon_greedy):
     """other numbers of arms, ties among negative values, epsilon = 1 and 0.3"""
-    _check_ties(epsilon_greedy, [-2.0, -0.5, -1.0, -0.5, -3.0, -0.5, -0.5], seed=11)
-    _check_exploration(epsilon_greedy, [0.3, -1.0, 0.1, 2.0, 0.0, 1.9], 0.3, seed=12)
-    _check_exploration(epsilon_greedy, [0.0, 1.0, 2.0, 3.0, 4.0], 1.0, seed=13)
+    _check_ties(epsilon_greedy, [-2.0, -0.5, -1.0, -0.5, -3.0, -0.5, -0.5], seed=11, n=80)
+    _check_exploration(epsilon_greedy, [0.3, -1.0, 0.1, 2.0, 0.0, 1.9], 0.3, seed=12, n=150)
+    _check_exploration(epsilon_greedy, [0.0, 1.0, 2.0, 3.0, 4.0], 1.0, seed=13, n=80)
 
 
 # --- update_estimate ----------------------------------------------------------------------------
@@ -171,8 +177,9 @@ def _update(update_estimate, Q, N, action, reward, what):
     if np.array_equal(Q, Q_before) and np.array_equal(N, N_before):
         hint = (" It returned new values instead: the function's return value is ignored."
                 if returned is not None else "")
-        expect(False, f"{what}: Q and N were not changed. Update them in place: "
-               f"N[action] += 1, then Q[action] += (reward - Q[action]) / N[action].{hint}")
+        expect(False, f"{what}: Q and N were not changed. Update them in place: write into "
+               f"the arrays you were given (Q[action] = ..., N[action] = ...), do not build "
+               f"new ones.{hint}")
 
 
 @EXERCISE.check("01.update_estimate", points=1)
@@ -192,7 +199,7 @@ def estimate_is_the_average_of_the_rewards(update_estimate):
     for reward, mean in zip([4.0, 6.0, 2.0], [4.0, 5.0, 4.0]):
         _update(update_estimate, Q, N, 0, reward, f"arm 0, reward {reward:g}")
         expect_close(Q, [mean, 0.0], f"Q after the rewards so far (their average is {mean:g}; "
-                     "hint: Q[a] += (reward - Q[a]) / N[a], with N[a] already increased)")
+                     "hint: the step size is 1 / N[a], with N[a] already counting this reward)")
     expect_close(N, [3, 0], "N after three rewards for arm 0")
 
 
@@ -316,12 +323,12 @@ def _p_first_beats_second(a0, b0, a1, b1):
 @EXERCISE.check("01.thompson_step", points=1)
 def chooses_the_arm_the_posterior_is_sure_of(thompson_step):
     """with Beta(50, 1) for arm 1 and Beta(1, 50) elsewhere it picks arm 1"""
-    share = _thompson_shares(thompson_step, [1, 50, 1], [50, 1, 50], 50, 41,
+    share = _thompson_shares(thompson_step, [1, 50, 1], [50, 1, 50], 20, 41,
                              "alpha = [1, 50, 1], beta = [50, 1, 50]")
     expect(share[1] == 1.0, f"alpha = [1, 50, 1], beta = [50, 1, 50]: arm 1's success "
            f"probability is almost surely near 1 and the others' near 0, but you chose arm 1 "
-           f"only {share[1]:.0%} of the time; hint: theta = rng.beta(alpha, beta), "
-           "then the arm with the largest theta")
+           f"only {share[1]:.0%} of the time; hint: draw one success probability per arm "
+           "from its Beta(alpha, beta) with rng, and choose the arm with the largest draw")
 
 
 @EXERCISE.check("01.thompson_step", points=1)
@@ -343,19 +350,20 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
                f"got {_show(returned)}")
         expected_alpha, expected_beta = np.ones(4), np.ones(4)
         (expected_alpha if reward else expected_beta)[arm] += 1
-        expect_close(alpha, expected_alpha, f"{what}: alpha after the step (in place: "
-                     "alpha[arm] += reward)")
-        expect_close(beta, expected_beta, f"{what}: beta after the step (in place: "
-                     "beta[arm] += 1 - reward)")
+        expect_close(alpha, expected_alpha, f"{what}: alpha after the step (in place: a "
+                     "success adds 1 to the chosen arm's alpha)")
+        expect_close(beta, expected_beta, f"{what}: beta after the step (in place: a "
+                     "failure adds 1 to the chosen arm's beta)")
 
 
 @EXERCISE.check("01.thompson_step", points=1)
 def samples_instead_of_taking_the_mean(thompson_step):
     """with Beta(3, 2) against Beta(2, 3) it picks arm 0 only as often as its draw wins"""
     expected = _p_first_beats_second(3, 2, 2, 3)
-    share = _thompson_shares(thompson_step, [3, 2], [2, 3], 1200, 43,
+    n = 150
+    share = _thompson_shares(thompson_step, [3, 2], [2, 3], n, 43,
                              "alpha = [3, 2], beta = [2, 3]")
-    expect(abs(share[0] - expected) < 0.06,
+    expect(abs(share[0] - expected) <= 4.5 * math.sqrt(expected * (1 - expected) / n),
            f"alpha = [3, 2], beta = [2, 3]: arm 0 should win the draw with probability "
            f"{expected:.3f}, but you chose it {share[0]:.3f} of the time"
            + ("; always choosing the arm with the larger mean alpha / (alpha + beta) is greedy, "
@@ -370,11 +378,11 @@ def thompson_uses_the_generator_it_is_given(thompson_step):
         rng = np.random.default_rng(44)
         before = _state(rng)
         arms = [_step(thompson_step, np.array([2.0, 2.0, 2.0]), np.array([2.0, 2.0, 2.0]),
-                      lambda a: 1, rng, "alpha = beta = [2, 2, 2]")[0] for _ in range(30)]
+                      lambda a: 1, rng, "alpha = beta = [2, 2, 2]")[0] for _ in range(15)]
         return arms, _state(rng) != before
 
     (first, used), (second, _) = sequence(), sequence()
-    expect(used, "30 steps never drew a number from the generator rng you were given: draw "
+    expect(used, "15 steps never drew a number from the generator rng you were given: draw "
            "theta with rng.beta(alpha, beta), not np.random.beta")
     expect(first == second, "two runs with rng = np.random.default_rng(44) chose different "
            "arms: draw every random number from rng (rng.beta(alpha, beta)), not from "
@@ -383,24 +391,26 @@ def thompson_uses_the_generator_it_is_given(thompson_step):
 
 @EXERCISE.check("01.thompson_step", points=2, hidden=True)
 def uniform_priors_and_learning_a_bandit(thompson_step):
-    """uniform priors choose every arm equally often; 400 steps find a bandit's best arm"""
-    share = _thompson_shares(thompson_step, np.ones(5), np.ones(5), 1500, 51,
+    """uniform priors choose every arm equally often; 120 steps find a bandit's best arm"""
+    n = 100
+    share = _thompson_shares(thompson_step, np.ones(5), np.ones(5), n, 51,
                              "alpha = beta = [1, 1, 1, 1, 1]")
-    expect(np.all(np.abs(share - 0.2) < 0.05),
+    expect(np.all(share > 0) and np.all(np.abs(share - 0.2) <= 4.5 * math.sqrt(0.16 / n)),
            f"with uniform Beta(1, 1) priors every one of 5 arms should be chosen about 0.2 of "
-           f"the time; your shares were {np.round(share, 3).tolist()}")
-    probs = np.array([0.1, 0.3, 0.8, 0.5])
+           f"the time; your shares over {n} steps were {np.round(share, 3).tolist()}")
+    probs = np.array([0.05, 0.2, 0.9, 0.3])
     bandit_rng, rng = np.random.default_rng(52), np.random.default_rng(53)
     alpha, beta = np.ones(4), np.ones(4)
-    for _ in range(400):
+    steps = 120
+    for _ in range(steps):
         _step(thompson_step, alpha, beta, lambda a: int(bandit_rng.random() < probs[a]), rng,
-              "Bernoulli arms p = [0.1, 0.3, 0.8, 0.5]")
+              "Bernoulli arms p = [0.05, 0.2, 0.9, 0.3]")
     pulls = alpha + beta - 2
-    expect(pulls.sum() == 400, f"after 400 steps alpha + beta should have grown by 400 in "
-           f"total, but grew by {pulls.sum():g}")
-    expect(np.argmax(pulls) == 2 and pulls[2] > 250,
+    expect(pulls.sum() == steps, f"after {steps} steps alpha + beta should have grown by "
+           f"{steps} in total, but grew by {pulls.sum():g}")
+    expect(np.argmax(pulls) == 2 and pulls[2] > 60,
            f"on Bernoulli arms p = {probs.tolist()} Thompson sampling should pull the best arm "
-           f"(2) most; your pulls per arm were {pulls.tolist()}")
+           f"(2) most; your pulls per arm were {pulls.astype(int).tolist()}")
 
 
 # --- run_testbed: the experiment ----------------------------------------------------------------

@@ -146,7 +146,7 @@ def _check_terminal_values(q_from_v, seed, gamma):
     _close(Q[live], dp.q_from_v(mdp, V, gamma)[live],
            f"q of the non-terminal states of a random MDP whose terminal states "
            f"{np.flatnonzero(mdp.terminal).tolist()} hold nonzero values in V (they count "
-           "as 0: hint: use np.where(mdp['terminal'], 0, V) in place of V)", atol=1e-9,
+           "as 0: hint: replace V by 0 at the terminal states before using it)", atol=1e-9,
            index_name="non-terminal state, action")
 
 
@@ -248,8 +248,9 @@ def solves_the_two_state_mdp(solve_bellman):
 def _check_solve(solve_bellman, mdp, pi, gamma, what):
     V = _vector(solve_bellman(arrays(mdp), pi.copy(), gamma), mdp.n_states, "solve_bellman")
     _close(V, dp.exact_policy_evaluation(mdp, pi, gamma).V,
-           f"{what} (hint: P_pi = einsum('sa,sat->st', pi, P), r_pi = (pi * R).sum(axis=1); "
-           "zero the rows of P_pi and r_pi of terminal states before solving)", atol=1e-8)
+           f"{what} (hint: P_pi[s, s'] = sum over a of pi[s, a] P[s, a, s'], r_pi[s] = sum "
+           "over a of pi[s, a] R[s, a]; zero the rows of P_pi and r_pi of terminal states "
+           "before solving)", atol=1e-8)
 
 
 @EXERCISE.check("02.solve_bellman", points=1)
@@ -333,12 +334,14 @@ def uses_the_seed_it_is_given(average_return):
     """all randomness comes from np.random.default_rng(seed): the same seed, the same answer"""
     grid = sutton_barto_4x4().to_mdp()
     pi = np.full((16, 4), 0.25)
-    first = [_average(average_return, grid, pi, 0.9, 9, 30, seed) for seed in (5, 5, 6)]
+    first = [_average(average_return, grid, pi, 0.9, 9, 30, seed) for seed in (5, 5, 6, 7)]
     expect(first[0] == first[1], f"two calls with seed 5 gave different averages "
            f"({_num(first[0])} and {_num(first[1])}): draw every random number from "
            "rng = np.random.default_rng(seed), not from np.random or the random module")
-    expect(first[0] != first[2], f"seeds 5 and 6 gave the same average {_num(first[0])} over "
-           "30 episodes: create the generator from the seed you are given")
+    # another seed can tie with seed 5 by chance (returns take few values), two almost never
+    expect(not first[0] == first[2] == first[3], f"seeds 5, 6 and 7 gave the same average "
+           f"{_num(first[0])} over 30 episodes: create the generator from the seed you are "
+           "given")
 
 
 @EXERCISE.check("02.average_return", points=1)
