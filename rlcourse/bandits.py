@@ -19,7 +19,7 @@ Two halves:
   c = sqrt 2 with ln n), `GradientBandit` (eqs. 2.11-2.12), `BernoulliThompson`
   (Beta-Bernoulli) and `GaussianThompson` (normal prior, known reward variance).
 
-* **Single-run agents** that read like the tutorial sheet's (seed 001, question 1):
+* **Single-run agents** that read like the tutorial sheet's (question 1):
   `MultiArmedBandit`, `EpsilonGreedyAgent`, `UCB1Agent`, `ThompsonSamplingAgent` with
   ``select_arm()`` / ``update(arm, reward)``, and `play`, the readable agent-bandit loop.
   They fix the sheet's bugs: ties in argmax are broken at random (the sheet's
@@ -134,7 +134,7 @@ class GaussianTestbed:
 
 
 class BernoulliTestbed:
-    """`runs` independent k-armed Bernoulli bandits, as in the tutorial sheet (seed 001).
+    """`runs` independent k-armed Bernoulli bandits, as in the tutorial sheet (question 1).
 
     Arm ``a`` pays 1 with probability ``p(a)`` and 0 otherwise; the probabilities are drawn
     once per run, ``p(a) ~ Uniform(0, 1)`` (the sheet's ``np.random.rand(k)``). Its true
