@@ -125,7 +125,8 @@ def _check_exploration(epsilon_greedy, Q, epsilon, seed, n):
     share = counts / n
     expected = np.full(k, epsilon / k)
     expected[greedy] += 1 - epsilon
-    tolerance = 4.5 * np.sqrt(expected * (1 - expected) / n) + 0.002  # 4.5 standard errors
+    # 4.5 standard errors, plus 3 choices for the skewed tail of a rarely chosen arm
+    tolerance = 4.5 * np.sqrt(expected * (1 - expected) / n) + 3 / n
     expect(np.all(np.abs(share - expected) <= tolerance),
            f"{what}: over {n} calls each arm should be chosen with probability "
            f"{np.round(expected, 3).tolist()} (a random arm, which may be the greedy one, with "
