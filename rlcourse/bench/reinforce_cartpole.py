@@ -101,8 +101,8 @@ def run(args):
         log["runs"][str(seed)] = {"curve": one.pop("curve"),
                                   "train_returns": one.pop("train_returns")}
         result[str(seed)] = one
-    if args.log:
-        path = Path(args.log)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(log, separators=(",", ":")))
+    if args.log:      # atomically: a reader sees the old log or the whole new one
+        from rlcourse.train._runs import write_atomic
+
+        write_atomic(Path(args.log), json.dumps(log, separators=(",", ":")))
     return result

@@ -1,36 +1,47 @@
-"""Writing a training command's result file (the small JSON logs in rlcourse/data/)."""
+"""Result files of the training commands: JSON logs and CSV logs that merge rows by seed.
+
+Both are published through `rlcourse.train._runs.Run` (atomically, at the end of a
+successful run, with a provenance sidecar)."""
 
 import csv
+import io
 import json
 import sys
-from pathlib import Path
 
 
-def write_json(result: dict, out) -> dict:
-    """Write `result` to `out` atomically (a complete new file or the old one, never half);
-    return the command's summary ``{"out", "seconds"}``."""
-    path = Path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_suffix(".tmp")
-    temporary.write_text(json.dumps(result, separators=(",", ":")))
-    temporary.replace(path)
-    print(f"wrote {path} in {result['seconds']} s", file=sys.stderr)
-    return {"out": str(path), "seconds": result["seconds"]}
+def publish_json(run, result: dict) -> dict:
+    """Publish `result` as the JSON file ``run.out``; return ``{"out", "seconds"}``."""
+    text = json.dumps(result, separators=(",", ":"))
+    run.path(run.out.name).write_text(text)           # the run folder keeps its own copy
+    run.publish({run.out.name: text})
+    print(f"wrote {run.out} in {result['seconds']} s", file=sys.stderr)
+    return {"out": str(run.out), "seconds": result["seconds"]}
 
 
-def merge_csv_rows(path: Path, rows, columns, key, replace):
-    """Merge `rows` into the CSV at `path` (atomically), dropping the old rows whose `key`
-    fields (the last one an integer seed) form a tuple in `replace`: rerunning one seed
-    replaces its rows and keeps the others."""
-    path = Path(path)
+def csv_text(rows, columns) -> str:
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\r\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def merge_csv_rows(old, rows, columns, key, replace):
+    """`rows` merged into the CSV text `old` (bytes or None): the old rows whose `key`
+    fields (the last one an integer seed) form a tuple in `replace` are dropped, so
+    rerunning one seed replaces its rows and keeps the others. Returns ``(bytes, replaced
+    keys as lists)``."""
+    def key_of(row):
+        return [*(str(row[k]) for k in key[:-1]), int(row[key[-1]])]
+
+    replaced = [[*map(str, k[:-1]), int(k[-1])] for k in replace]
     kept = []
-    if path.exists():
-        with open(path, newline="") as file:
-            kept = [r for r in csv.DictReader(file)
-                    if (*(r[k] for k in key[:-1]), int(r[key[-1]])) not in replace]
-    temporary = path.with_suffix(".tmp")
-    with open(temporary, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(kept + rows)
-    temporary.replace(path)
+    if old is not None:
+        kept = [r for r in csv.DictReader(io.StringIO(old.decode(), newline=""))
+                if key_of(r) not in replaced]
+    return csv_text(kept + rows, columns).encode(), replaced
+
+
+def merger(rows, columns, key, replace):
+    """The `Run.publish` content that merges `rows` into the destination's CSV."""
+    return lambda old: merge_csv_rows(old, rows, columns, key, replace)

@@ -1,18 +1,21 @@
 """``rlcourse train cartpole``: CartPole-v1 policies and learning curves for units 09 and 10.
 
-    rlcourse train cartpole --algo dqn --seeds 0 --save-policy --out rlcourse/data/cartpole
-    rlcourse train cartpole --algo a2c --seeds 0 --save-policy --out rlcourse/data/cartpole
+    rlcourse train cartpole --algo dqn --seeds 0 --save-policy --out rlcourse/data/cartpole --publish
+    rlcourse train cartpole --algo a2c --seeds 0 --save-policy --out rlcourse/data/cartpole --publish
     rlcourse train cartpole --algo dqn --variant no-replay --seeds 0 1 2 --out DIR
     rlcourse train cartpole --algo one-step-ac --seeds 0 1 2 --out DIR
     rlcourse train cartpole --algo dqn --variant no-target --seeds 0 1 2 3 4 --out DIR
 
 Every `--eval-every` environment steps (2,000) the greedy policy plays `--eval-episodes`
 (20) episodes, seeds 10,000 and up, exactly as the benchmarks ``rlcourse bench
-dqn-cartpole`` / ``a2c-cartpole`` do. Each run appends its evaluations to
-``DIR/curves.csv`` (columns algo, variant, seed, step, mean_return, seconds), replacing
-earlier rows of the same algo, variant and seed. With ``--save-policy`` the model of the
-first seed is saved as ``DIR/<algo>.pt`` at its best evaluation (the first one to reach
-the best mean), so the shipped policy is the one whose score the log shows.
+dqn-cartpole`` / ``a2c-cartpole`` do. While it runs, the command writes only into its run
+folder (``--run-dir``; see `rlcourse.train._runs`). At the end of a successful run its
+evaluations are merged into ``DIR/curves.csv`` (columns algo, variant, seed, step,
+mean_return, seconds), replacing earlier rows of the same algo, variant and seed. With
+``--save-policy`` the model of the first seed is saved at its best evaluation (the first
+one to reach the best mean) and published as ``DIR/<algo>.pt`` with the log, so the
+shipped policy is the one whose score the log shows. ``DIR`` inside ``rlcourse/data/``
+needs ``--publish``.
 
 The DQN variants are the ablations of unit 09: ``no-replay`` trains on the latest
 transition only (buffer and batch of 1), ``no-target`` bootstraps from the online network
@@ -38,7 +41,8 @@ import numpy as np
 import torch
 
 from rlcourse.errors import UsageError
-from rlcourse.train._results import merge_csv_rows
+from rlcourse.train import _runs
+from rlcourse.train._results import csv_text, merger
 
 NAME = "cartpole"
 HELP = "train DQN, A2C, one-step actor-critic or REINFORCE on CartPole-v1; log curves"
@@ -72,7 +76,7 @@ def add_arguments(parser):
                         help="evaluate every this many environment steps (default: 2000)")
     parser.add_argument("--eval-episodes", type=int, default=20,
                         help="greedy episodes per evaluation (default: 20)")
-    parser.add_argument("--out", required=True, help="folder for curves.csv and checkpoints")
+    _runs.add_arguments(parser, "folder that receives curves.csv (and the policy) at the end")
     parser.add_argument("--save-policy", action="store_true",
                         help="save the first seed's model at its best evaluation as OUT/ALGO.pt")
 
@@ -159,11 +163,6 @@ def _learn(model, algo, timesteps, callback):
     return model.learn(timesteps, callback=callback, progress_bar=False)
 
 
-def write_rows(path: Path, rows, replace):
-    """Merge `rows` into the CSV at `path`, dropping old rows whose key is in `replace`."""
-    merge_csv_rows(path, rows, COLUMNS, ("algo", "variant", "seed"), replace)
-
-
 def run(args):
     if args.variant != "full" and args.algo != "dqn":
         raise UsageError(f"--variant {args.variant} is a DQN ablation; use it with --algo dqn")
@@ -173,19 +172,26 @@ def run(args):
         if value < 1:
             raise UsageError(f"--{name} must be a positive integer, got {value}")
     torch.set_num_threads(1)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = {}
+    with _runs.Run(NAME, args, args.seeds) as run:
+        return _train(args, timesteps, run)
+
+
+def _train(args, timesteps, run):
+    summary, rows, diagnostics = {}, [], []
+    policy = run.path(f"{args.algo}.pt")
     for i, seed in enumerate(args.seeds):
-        save_to = out / f"{args.algo}.pt" if args.save_policy and i == 0 else None
+        save_to = policy if args.save_policy and i == 0 else None
         logger = CurveLogger(args.algo, args.variant, seed, args.eval_every,
                              args.eval_episodes, save_to)
         model = _model(args.algo, args.variant, seed)
         _learn(model, args.algo, timesteps, logger)
-        write_rows(out / "curves.csv", logger.rows, {(args.algo, args.variant, seed)})
-        if logger.diagnostics:
-            merge_csv_rows(out / "dqn_diagnostics.csv", logger.diagnostics,
-                           DIAGNOSTIC_COLUMNS, ("variant", "seed"), {(args.variant, seed)})
+        rows += logger.rows
+        diagnostics += logger.diagnostics
+        # the run folder holds every finished seed's rows (nothing is published yet)
+        run.path("curves.csv").write_text(csv_text(rows, COLUMNS))
+        if diagnostics:
+            run.path("dqn_diagnostics.csv").write_text(csv_text(diagnostics,
+                                                                DIAGNOSTIC_COLUMNS))
         best = max(logger.rows, key=lambda r: r["mean_return"]) if logger.rows else None
         summary[str(seed)] = {"steps": _steps(model), "best_eval": best and best["mean_return"],
                               "best_step": best and best["step"],
@@ -193,6 +199,15 @@ def run(args):
                               "seconds": round(time.perf_counter() - logger.start, 1)}
         print(f"{args.algo} {args.variant} seed {seed}: {summary[str(seed)]}", file=sys.stderr,
               flush=True)
+    files = {"curves.csv": merger(rows, COLUMNS, ("algo", "variant", "seed"),
+                                  [(args.algo, args.variant, s) for s in args.seeds])}
+    if args.algo == "dqn":
+        files["dqn_diagnostics.csv"] = merger(diagnostics, DIAGNOSTIC_COLUMNS,
+                                              ("variant", "seed"),
+                                              [(args.variant, s) for s in args.seeds])
+    if args.save_policy and policy.exists():
+        files[f"{args.algo}.pt"] = policy
+    run.publish(files)
     return summary
 
 
@@ -207,7 +222,7 @@ def load_policy(algo: str = "dqn", path=None):
     path = Path(path) if path is not None else DATA / f"{algo}.pt"
     if not path.exists():
         raise UsageError(f"no shipped policy at {path}: run `rlcourse train cartpole --algo "
-                         f"{algo} --seeds 0 --save-policy --out {path.parent}`")
+                         f"{algo} --seeds 0 --save-policy --out {path.parent} --publish`")
     return classes[algo].load(path)
 
 
@@ -226,7 +241,8 @@ def load_diagnostics(path=None):
     path = Path(path) if path is not None else DATA / "dqn_diagnostics.csv"
     if not path.exists():
         raise UsageError(f"no DQN diagnostics at {path}: run `rlcourse train cartpole --algo "
-                         f"dqn --variant VARIANT --seeds 0 1 2 3 4 --out {path.parent}`")
+                         f"dqn --variant VARIANT --seeds 0 1 2 3 4 --out {path.parent}`"
+                         f" (with --publish for the shipped data)")
 
     def number(text):
         return float(text) if text != "" else None

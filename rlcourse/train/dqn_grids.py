@@ -1,7 +1,7 @@
 """``rlcourse train dqn-grids``: DQN against tabular Q-learning on the robot world and Taxi.
 
-    rlcourse train dqn-grids --env robot --seeds 0 1 2 --out rlcourse/data/dqn_grids
-    rlcourse train dqn-grids --env taxi --seeds 0 1 2 --out rlcourse/data/dqn_grids
+    rlcourse train dqn-grids --env robot --seeds 0 1 2 --out rlcourse/data/dqn_grids --publish
+    rlcourse train dqn-grids --env taxi --seeds 0 1 2 --out rlcourse/data/dqn_grids --publish
 
 Both learners see the same problem: question 11's `rlcourse/RobotCollect-v0` or
 Gymnasium's `Taxi-v4` (question 12), the same discount, the same number of environment
@@ -10,8 +10,10 @@ steps. DQN (`rlcourse.deep.dqn.DQN`, one-hot inputs) and Q-learning
 mean undiscounted return of their greedy policy, computed exactly on the environment's own
 table by `rlcourse.tabular.evaluate` (1,000 episodes for Taxi's random starts, one for the
 deterministic robot). The greedy policy of the DQN is read off its network for every state
-at once. Rows go to ``OUT/grids.csv`` (env, method, seed, step, mean_return), replacing
-earlier rows of the same env, method and seed.
+at once. While it runs the command writes only into its run folder (`rlcourse.train._runs`);
+at the end of a successful run the rows are merged into ``OUT/grids.csv`` (env, method,
+seed, step, mean_return), replacing earlier rows of the same env, method and seed. ``OUT``
+inside ``rlcourse/data/`` needs ``--publish``.
 """
 
 import csv
@@ -24,7 +26,8 @@ import numpy as np
 import torch
 
 from rlcourse.errors import UsageError
-from rlcourse.train._results import merge_csv_rows
+from rlcourse.train import _runs
+from rlcourse.train._results import csv_text, merger
 
 NAME = "dqn-grids"
 HELP = "DQN vs tabular Q-learning on the 5x5 robot world and Taxi-v4; log learning curves"
@@ -52,7 +55,7 @@ def add_arguments(parser):
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="one run per seed")
     parser.add_argument("--timesteps", type=int, default=None,
                         help="environment steps per run (default: robot 20000, taxi 100000)")
-    parser.add_argument("--out", required=True, help="folder for grids.csv")
+    _runs.add_arguments(parser, "folder that receives grids.csv at the end")
 
 
 def greedy_score(model, policy, settings, seed=0):
@@ -105,11 +108,6 @@ def run_dqn(settings, seed, timesteps):
     return rows
 
 
-def write_rows(path: Path, rows, replace):
-    """Merge `rows` into the CSV at `path`, dropping old rows whose key is in `replace`."""
-    merge_csv_rows(path, rows, COLUMNS, ("env", "method", "seed"), replace)
-
-
 def run(args):
     settings = SETTINGS[args.env]
     timesteps = args.timesteps or settings["steps"]
@@ -117,22 +115,27 @@ def run(args):
         raise UsageError(f"--timesteps must be at least {settings['every']} for {args.env}, "
                          f"got {timesteps}")
     torch.set_num_threads(1)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = {}
+    with _runs.Run(NAME, args, args.seeds) as run:
+        return _train(args, settings, timesteps, run)
+
+
+def _train(args, settings, timesteps, run):
+    summary, logged = {}, []
     for method in args.methods:
         for seed in args.seeds:
             start = time.perf_counter()
             learner = run_dqn if method == "dqn" else run_q_learning
             rows = learner(settings, seed, timesteps)
-            write_rows(out / "grids.csv",
-                       [{"env": args.env, "method": method, "seed": seed, "step": s,
-                         "mean_return": round(float(m), 3)} for s, m in rows],
-                       {(args.env, method, seed)})
+            logged += [{"env": args.env, "method": method, "seed": seed, "step": s,
+                        "mean_return": round(float(m), 3)} for s, m in rows]
+            run.path("grids.csv").write_text(csv_text(logged, COLUMNS))   # finished runs
             summary[f"{method}/{seed}"] = {"final": rows[-1][1] if rows else None,
                                            "seconds": round(time.perf_counter() - start, 1)}
             print(f"{args.env} {method} seed {seed}: {summary[f'{method}/{seed}']}",
                   file=sys.stderr, flush=True)
+    run.publish({"grids.csv": merger(logged, COLUMNS, ("env", "method", "seed"),
+                                     [(args.env, m, s) for m in args.methods
+                                      for s in args.seeds])})
     return summary
 
 

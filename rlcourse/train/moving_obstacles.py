@@ -1,14 +1,17 @@
 """``rlcourse train moving-obstacles``: A2C on question 14's world of moving obstacles.
 
-    rlcourse train moving-obstacles --seeds 0 1 2 --save-policy --out rlcourse/data/moving_obstacles
+    rlcourse train moving-obstacles --seeds 0 1 2 --save-policy --out rlcourse/data/moving_obstacles --publish
 
 `rlcourse.deep.actor_critic.A2C` (8 environments x 5 steps per update) learns
 `rlcourse/MovingObstacles-v0` with its default settings (5 x 5, three obstacles that move
 at random, +1 at the goal, -1 for a collision or a step off the grid). Every
 `--eval-every` steps the greedy policy plays `--eval-episodes` episodes (seeds 20,000 and
-up); the rows (seed, step, mean_return, success, collision) go to
-``OUT/moving_obstacles.csv``. With ``--save-policy`` the first seed's model is saved as
-``OUT/moving_obstacles_a2c.pt`` at its best evaluation. `load_policy()` loads the shipped one.
+up); the rows (seed, step, mean_return, success, collision) go to the run folder
+(`rlcourse.train._runs`) and, at the end of a successful run, to
+``OUT/moving_obstacles.csv`` (the whole file replaced). With ``--save-policy`` the first
+seed's model is saved at its best evaluation and published with the log as
+``OUT/moving_obstacles_a2c.pt``. ``OUT`` inside ``rlcourse/data/`` needs ``--publish``.
+`load_policy()` loads the shipped one.
 """
 
 import csv
@@ -22,6 +25,8 @@ import torch
 
 import rlcourse.envs  # noqa: F401  (registers the ids)
 from rlcourse.errors import UsageError
+from rlcourse.train import _runs
+from rlcourse.train._results import csv_text
 
 NAME = "moving-obstacles"
 HELP = "train A2C on the moving-obstacles robot world (question 14); log curves"
@@ -39,7 +44,7 @@ def add_arguments(parser):
                         help="evaluate every this many steps (default: 10000)")
     parser.add_argument("--eval-episodes", type=int, default=200,
                         help="greedy episodes per evaluation (default: 200)")
-    parser.add_argument("--out", required=True, help="folder for the CSV and the checkpoint")
+    _runs.add_arguments(parser, "folder that receives the CSV and the policy at the end")
     parser.add_argument("--save-policy", action="store_true",
                         help="save the first seed's model at its best evaluation")
 
@@ -67,19 +72,22 @@ def evaluate_outcomes(policy, envs, seed=20_000):
 
 
 def run(args):
-    from rlcourse.deep.actor_critic import A2C
-
     for name in ("timesteps", "eval_every", "eval_episodes"):
         if getattr(args, name) < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be a positive integer")
     torch.set_num_threads(1)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    with _runs.Run(NAME, args, args.seeds) as run:
+        return _train(args, run)
+
+
+def _train(args, run):
+    from rlcourse.deep.actor_critic import A2C
+
     envs = [gym.make(ENV_ID) for _ in range(args.eval_episodes)]
     rows, summary = [], {}
     for i, seed in enumerate(args.seeds):
         start, best, next_at = time.perf_counter(), -np.inf, args.eval_every
-        save_to = out / "moving_obstacles_a2c.pt" if args.save_policy and i == 0 else None
+        save_to = run.path("moving_obstacles_a2c.pt") if args.save_policy and i == 0 else None
 
         def callback(model):
             nonlocal best, next_at
@@ -99,21 +107,16 @@ def run(args):
             return True
 
         A2C(ENV_ID, seed=seed).learn(args.timesteps, callback=callback, progress_bar=False)
-        _write(out / "moving_obstacles.csv", rows)       # after every seed: a kill loses one
+        run.path("moving_obstacles.csv").write_text(csv_text(rows, COLUMNS))  # finished seeds
         last = rows[-1]
         summary[str(seed)] = {**{k: last[k] for k in ("mean_return", "success", "collision")},
                               "seconds": round(time.perf_counter() - start, 1)}
         print(f"seed {seed}: {summary[str(seed)]}", file=sys.stderr, flush=True)
+    files = {"moving_obstacles.csv": csv_text(rows, COLUMNS)}
+    if run.path("moving_obstacles_a2c.pt").exists():
+        files["moving_obstacles_a2c.pt"] = run.path("moving_obstacles_a2c.pt")
+    run.publish(files)
     return summary
-
-
-def _write(path, rows):
-    temporary = path.with_suffix(".tmp")
-    with open(temporary, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    temporary.replace(path)
 
 
 def load_policy(path=None):
@@ -123,7 +126,7 @@ def load_policy(path=None):
     path = Path(path) if path is not None else DATA / "moving_obstacles_a2c.pt"
     if not path.exists():
         raise UsageError(f"no shipped policy at {path}: run `rlcourse train moving-obstacles "
-                         f"--seeds 0 --save-policy --out {path.parent}`")
+                         f"--seeds 0 --save-policy --out {path.parent} --publish`")
     return A2C.load(path)
 
 

@@ -1,6 +1,6 @@
 """CartPole-v1: which of REINFORCE's return variants matter (unit 08, section 5).
 
-    rlcourse train reinforce-cartpole-variants --out rlcourse/data/reinforce/cartpole_variants.json
+    rlcourse train reinforce-cartpole-variants --out rlcourse/data/reinforce/cartpole_variants.json --publish
 
 Trains the benchmark's configuration (`rlcourse.bench.reinforce_cartpole.BEST`) with parts
 switched off: the total return instead of the reward-to-go, no baseline, no normalisation.
@@ -15,7 +15,8 @@ import torch
 from rlcourse.bench.reinforce_cartpole import BEST, ENV_ID
 from rlcourse.deep.reinforce import REINFORCE
 from rlcourse.errors import UsageError
-from rlcourse.train._results import write_json
+from rlcourse.train import _runs
+from rlcourse.train._results import publish_json
 
 NAME = "reinforce-cartpole-variants"
 HELP = "CartPole-v1: REINFORCE with the total return, reward-to-go, a baseline, normalisation"
@@ -31,24 +32,25 @@ VARIANTS = {
 def add_arguments(parser):
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--episodes", type=int, default=300, help="episodes per run (300)")
-    parser.add_argument("--out", default="rlcourse/data/reinforce/cartpole_variants.json")
+    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
 
 
 def run(args):
     if args.episodes < 1:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
     torch.set_num_threads(1)
-    start = time.perf_counter()
-    result = {"episodes": args.episodes, "variants": {}}
-    for name, config in VARIANTS.items():
-        runs = {}
-        for seed in args.seeds:
-            agent = REINFORCE(ENV_ID, seed=seed, **config)
-            agent.learn(total_episodes=args.episodes, progress_bar=False)
-            runs[str(seed)] = [h["return"] for h in agent.history]
-            print(f"{name}, seed {seed}: last 50 episodes {sum(runs[str(seed)][-50:]) / 50:.1f}",
-                  file=sys.stderr)
-        result["variants"][name] = {"config": {**config, "hidden_sizes": list(config["hidden_sizes"])},
-                                    "returns": runs}
-    result["seconds"] = round(time.perf_counter() - start, 1)
-    return write_json(result, args.out)
+    with _runs.Run(NAME, args, args.seeds, out_is_file=True) as run:
+        start = time.perf_counter()
+        result = {"episodes": args.episodes, "variants": {}}
+        for name, config in VARIANTS.items():
+            runs = {}
+            for seed in args.seeds:
+                agent = REINFORCE(ENV_ID, seed=seed, **config)
+                agent.learn(total_episodes=args.episodes, progress_bar=False)
+                runs[str(seed)] = [h["return"] for h in agent.history]
+                print(f"{name}, seed {seed}: last 50 episodes {sum(runs[str(seed)][-50:]) / 50:.1f}",
+                      file=sys.stderr)
+            result["variants"][name] = {"config": {**config, "hidden_sizes": list(config["hidden_sizes"])},
+                                        "returns": runs}
+        result["seconds"] = round(time.perf_counter() - start, 1)
+        return publish_json(run, result)

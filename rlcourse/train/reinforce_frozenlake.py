@@ -1,6 +1,6 @@
 """REINFORCE on FrozenLake 4x4, not slippery (the student's conversation): learning rates and return variants.
 
-    rlcourse train reinforce-frozenlake --out rlcourse/data/reinforce/frozenlake.json
+    rlcourse train reinforce-frozenlake --out rlcourse/data/reinforce/frozenlake.json --publish
 
 The conversation's algorithm is REINFORCE with the *total* episode return as every step's weight,
 no discount, a linear softmax policy on the one-hot state, Adam, one update per episode and
@@ -25,7 +25,8 @@ import torch
 
 from rlcourse.deep.reinforce import REINFORCE, evaluate_policy
 from rlcourse.errors import UsageError
-from rlcourse.train._results import write_json
+from rlcourse.train import _runs
+from rlcourse.train._results import publish_json
 
 NAME = "reinforce-frozenlake"
 HELP = "FrozenLake (not slippery): the conversation's REINFORCE by learning rate, and its variants"
@@ -79,30 +80,31 @@ def add_arguments(parser):
                         help="learning rate of the variant comparison (0.01, the conversation's)")
     parser.add_argument("--seeds", type=int, default=12, help="seeds 0..N-1 per setting (12)")
     parser.add_argument("--episodes", type=int, default=500, help="episodes per run (500)")
-    parser.add_argument("--out", default="rlcourse/data/reinforce/frozenlake.json")
+    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
 
 
 def run(args):
     if args.episodes % BLOCK:
         raise UsageError(f"--episodes must be a multiple of {BLOCK}, got {args.episodes}")
     torch.set_num_threads(1)
-    start = time.perf_counter()
-    result = {"episodes": args.episodes, "block": BLOCK, "variant_lr": args.variant_lr,
-              "lr_sweep": [], "variants": {}}
-    for lr in args.lrs:
-        for seed in range(args.seeds):
-            result["lr_sweep"].append(train_run(lr, seed, args.episodes))
-        runs = [r for r in result["lr_sweep"] if r["lr"] == lr]
-        print(f"lr {lr}: greedy {np.mean([r['greedy'] for r in runs]):.2f}, sampled "
-              f"{np.mean([r['sampled'] for r in runs]):.3f}", file=sys.stderr)
-    for name, config in VARIANTS.items():
-        if config == SEED_ALGORITHM and args.variant_lr in args.lrs:  # already trained
-            runs = [r for r in result["lr_sweep"] if r["lr"] == args.variant_lr]
-        else:
-            runs = [train_run(args.variant_lr, seed, args.episodes, **config)
-                    for seed in range(args.seeds)]
-        result["variants"][name] = {"config": config, "runs": runs}
-        print(f"{name}: greedy {np.mean([r['greedy'] for r in runs]):.2f}, sampled "
-              f"{np.mean([r['sampled'] for r in runs]):.3f}", file=sys.stderr)
-    result["seconds"] = round(time.perf_counter() - start, 1)
-    return write_json(result, args.out)
+    with _runs.Run(NAME, args, range(args.seeds), out_is_file=True) as run:
+        start = time.perf_counter()
+        result = {"episodes": args.episodes, "block": BLOCK, "variant_lr": args.variant_lr,
+                  "lr_sweep": [], "variants": {}}
+        for lr in args.lrs:
+            for seed in range(args.seeds):
+                result["lr_sweep"].append(train_run(lr, seed, args.episodes))
+            runs = [r for r in result["lr_sweep"] if r["lr"] == lr]
+            print(f"lr {lr}: greedy {np.mean([r['greedy'] for r in runs]):.2f}, sampled "
+                  f"{np.mean([r['sampled'] for r in runs]):.3f}", file=sys.stderr)
+        for name, config in VARIANTS.items():
+            if config == SEED_ALGORITHM and args.variant_lr in args.lrs:  # already trained
+                runs = [r for r in result["lr_sweep"] if r["lr"] == args.variant_lr]
+            else:
+                runs = [train_run(args.variant_lr, seed, args.episodes, **config)
+                        for seed in range(args.seeds)]
+            result["variants"][name] = {"config": config, "runs": runs}
+            print(f"{name}: greedy {np.mean([r['greedy'] for r in runs]):.2f}, sampled "
+                  f"{np.mean([r['sampled'] for r in runs]):.3f}", file=sys.stderr)
+        result["seconds"] = round(time.perf_counter() - start, 1)
+        return publish_json(run, result)

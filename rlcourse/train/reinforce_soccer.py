@@ -1,6 +1,6 @@
 """Grid soccer (seed 001, question 13): independent REINFORCE for both teams.
 
-    rlcourse train reinforce-soccer --out rlcourse/data/reinforce/soccer.json
+    rlcourse train reinforce-soccer --out rlcourse/data/reinforce/soccer.json --publish
 
 Two experiments on `rlcourse/GridSoccer-v0` (7 x 5 field, step limit 100):
 
@@ -26,7 +26,8 @@ import torch
 from rlcourse.deep.reinforce import REINFORCE, Episode
 from rlcourse.envs.soccer import GridSoccerEnv
 from rlcourse.errors import UsageError
-from rlcourse.train._results import write_json
+from rlcourse.train import _runs
+from rlcourse.train._results import publish_json
 
 NAME = "reinforce-soccer"
 HELP = "grid soccer: REINFORCE vs a random team, and two independent REINFORCE teams"
@@ -44,8 +45,7 @@ def add_arguments(parser):
     parser.add_argument("--eval-episodes", type=int, default=200,
                         help="games per evaluation and pairing (200)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (0 1 2)")
-    parser.add_argument("--out", default="rlcourse/data/reinforce/soccer.json",
-                        help="where to write the JSON log")
+    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
 
 
 def make_agent(seed, **overrides):
@@ -153,17 +153,18 @@ def train_independent(episodes, seed, eval_every=250, eval_episodes=200, against
 
 def run(args):
     torch.set_num_threads(1)
-    start = time.perf_counter()
-    result = {"config": {**AGENT, "hidden_sizes": list(AGENT["hidden_sizes"])},
-              "episodes": args.episodes, "eval_every": args.eval_every,
-              "eval_episodes": args.eval_episodes, "vs_random": {}, "vs_learning": {}}
-    for seed in args.seeds:
-        _, _, log = train_independent(args.episodes, seed, args.eval_every, args.eval_episodes,
-                                      against_random=True)
-        result["vs_random"][str(seed)] = log
-        print(f"seed {seed} vs random: {log[-1]}", file=sys.stderr)
-        _, _, log = train_independent(args.episodes, seed, args.eval_every, args.eval_episodes)
-        result["vs_learning"][str(seed)] = log
-        print(f"seed {seed} vs learning: {log[-1]}", file=sys.stderr)
-    result["seconds"] = round(time.perf_counter() - start, 1)
-    return write_json(result, args.out)
+    with _runs.Run(NAME, args, args.seeds, out_is_file=True) as run:
+        start = time.perf_counter()
+        result = {"config": {**AGENT, "hidden_sizes": list(AGENT["hidden_sizes"])},
+                  "episodes": args.episodes, "eval_every": args.eval_every,
+                  "eval_episodes": args.eval_episodes, "vs_random": {}, "vs_learning": {}}
+        for seed in args.seeds:
+            _, _, log = train_independent(args.episodes, seed, args.eval_every, args.eval_episodes,
+                                          against_random=True)
+            result["vs_random"][str(seed)] = log
+            print(f"seed {seed} vs random: {log[-1]}", file=sys.stderr)
+            _, _, log = train_independent(args.episodes, seed, args.eval_every, args.eval_episodes)
+            result["vs_learning"][str(seed)] = log
+            print(f"seed {seed} vs learning: {log[-1]}", file=sys.stderr)
+        result["seconds"] = round(time.perf_counter() - start, 1)
+        return publish_json(run, result)

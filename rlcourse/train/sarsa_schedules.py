@@ -1,6 +1,6 @@
 """SARSA on slippery FrozenLake 8x8 with two exploration schedules (unit 06).
 
-    rlcourse train sarsa-schedules --out rlcourse/data/frozenlake/sarsa_schedules.json
+    rlcourse train sarsa-schedules --out rlcourse/data/frozenlake/sarsa_schedules.json --publish
 
 SARSA learns the values of the policy it follows, so how exploration ends matters. This
 command trains SARSA on ``FrozenLake8x8-v1`` (200-step limit) with the settings of
@@ -24,7 +24,8 @@ import time
 from rlcourse import tabular
 from rlcourse.bench import frozenlake as lake
 from rlcourse.errors import UsageError
-from rlcourse.train._results import write_json
+from rlcourse.train import _runs
+from rlcourse.train._results import publish_json
 
 NAME = "sarsa-schedules"
 HELP = "SARSA on FrozenLake 8x8: epsilon falling linearly to 0 vs the GLIE 1000/(1000+k)"
@@ -41,7 +42,7 @@ def add_arguments(parser):
                         help="training seeds (default: 0 1 2 3 4)")
     parser.add_argument("--episodes-scale", type=float, default=1.0,
                         help="multiply the 30,000 training episodes (e.g. 0.01 for a test)")
-    parser.add_argument("--out", required=True, help="the JSON file to write")
+    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
 
 
 def train(schedule: str, seed: int, episodes_scale: float = 1.0):
@@ -62,22 +63,23 @@ def run(args):
         raise UsageError(f"--seeds {args.seeds}: a seed is repeated")
     if args.episodes_scale <= 0:
         raise UsageError(f"--episodes-scale must be positive, got {args.episodes_scale}")
-    start = time.perf_counter()
-    runs = []
-    for schedule in SCHEDULES:
-        for seed in args.seeds:
-            print(f"SARSA, {schedule} epsilon, seed {seed} ...", file=sys.stderr, flush=True)
-            result = train(schedule, seed, args.episodes_scale)
-            evaluation = tabular.evaluate(lake.make(SIZE), result.policy,
-                                          lake.EVALUATION_EPISODES, seed=seed + 1)
-            runs.append({"schedule": schedule, "seed": seed,
-                         "success": evaluation.success_rate,
-                         "std_error": round(evaluation.std_error, 4)})
-    settings = lake.SETTINGS[("sarsa", SIZE)]
-    result = {"env_id": lake.MAPS[SIZE][0], "episodes": int(round(settings["episodes"]
-                                                                   * args.episodes_scale)),
-              "gamma": settings["gamma"], "alpha": list(settings["alpha"]),
-              "evaluation_episodes": lake.EVALUATION_EPISODES, "target": lake.TARGETS[SIZE],
-              "optimum": round(lake.optimum(SIZE), 4), "runs": runs,
-              "seconds": round(time.perf_counter() - start, 1)}
-    return write_json(result, args.out)
+    with _runs.Run(NAME, args, args.seeds, out_is_file=True) as run:
+        start = time.perf_counter()
+        runs = []
+        for schedule in SCHEDULES:
+            for seed in args.seeds:
+                print(f"SARSA, {schedule} epsilon, seed {seed} ...", file=sys.stderr, flush=True)
+                result = train(schedule, seed, args.episodes_scale)
+                evaluation = tabular.evaluate(lake.make(SIZE), result.policy,
+                                              lake.EVALUATION_EPISODES, seed=seed + 1)
+                runs.append({"schedule": schedule, "seed": seed,
+                             "success": evaluation.success_rate,
+                             "std_error": round(evaluation.std_error, 4)})
+        settings = lake.SETTINGS[("sarsa", SIZE)]
+        result = {"env_id": lake.MAPS[SIZE][0], "episodes": int(round(settings["episodes"]
+                                                                       * args.episodes_scale)),
+                  "gamma": settings["gamma"], "alpha": list(settings["alpha"]),
+                  "evaluation_episodes": lake.EVALUATION_EPISODES, "target": lake.TARGETS[SIZE],
+                  "optimum": round(lake.optimum(SIZE), 4), "runs": runs,
+                  "seconds": round(time.perf_counter() - start, 1)}
+        return publish_json(run, result)
