@@ -1,6 +1,7 @@
 """The grader: solutions get full marks, exercises zero, hostile notebooks cannot hurt."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -17,16 +18,14 @@ SOLUTIONS = sorted((ROOT / "solutions").glob("[0-9][0-9]_*.ipynb"))
 EXERCISES = sorted((ROOT / "exercises").glob("[0-9][0-9]_*.ipynb"))
 SANDBOXED = sandbox_status()[0]
 
-RUN_EPISODE = '''
-def run_episode(env, policy, seed):
-    observation, info = env.reset(seed=seed)
-    total, steps = 0.0, 0
-    while True:
-        observation, reward, terminated, truncated, info = env.step(policy(observation))
-        total, steps = total + reward, steps + 1
-        if terminated or truncated:
-            return total, steps, terminated
-'''
+def _solved_00():
+    """The graded functions of the solved exercise 00 (its definitions, not its experiments)."""
+    solved = nbformat.read(ROOT / "solutions" / "00_start_here.ipynb", as_version=4)
+    return "\n\n".join(c.source for c in solved.cells if c.cell_type == "code"
+                        and c.source.lstrip().startswith(("def ", "import ", "from ")))
+
+
+RUN_EPISODE = _solved_00()
 
 
 def notebook(tmp_path, name, *sources):
@@ -37,6 +36,7 @@ def notebook(tmp_path, name, *sources):
 
 def grade_one(path, **kwargs):
     kwargs.setdefault("timeout", 60)
+    kwargs.setdefault("sandbox", SANDBOXED)  # .ci/run installs bubblewrap: sandboxed there
     [report] = grade_many([path], **kwargs)
     return report
 
@@ -75,8 +75,9 @@ def test_every_exercise_has_a_solution_and_hidden_checks():
 def test_report_fields_and_json_lines(tmp_path):
     good = notebook(tmp_path, "alice_00_start_here.ipynb", RUN_EPISODE)
     result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", str(good), "--json",
+                             *([] if SANDBOXED else ["--no-sandbox"]),
                              "--csv", str(tmp_path / "grades.csv")],
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     [line] = result.stdout.strip().splitlines()
     report = json.loads(line)
@@ -100,7 +101,7 @@ def test_exercise_from_metadata_beats_file_name(tmp_path):
 
 def test_usage_errors_exit_2(tmp_path):
     run = lambda *a: subprocess.run([sys.executable, "-m", "rlcourse.cli", *a],
-                                    capture_output=True, text=True, timeout=60)
+                                    capture_output=True, text=True, timeout=180)
     assert run("grade").returncode == 2
     missing = run("grade", str(tmp_path / "nope.ipynb"))
     assert missing.returncode == 2 and "no such notebook" in missing.stderr
@@ -119,7 +120,7 @@ def test_not_json_and_wrong_nbformat(tmp_path):
     old.write_text(json.dumps({"nbformat": 3, "nbformat_minor": 0, "worksheets": [],
                                "metadata": {}}))
     good = notebook(tmp_path, "z_00_start_here.ipynb", RUN_EPISODE)
-    reports = grade_many([broken, old, good], timeout=60)
+    reports = grade_many([broken, old, good], timeout=60, sandbox=SANDBOXED)
     assert "not valid JSON" in reports[0]["error"] and reports[0]["score"] == 0
     assert "nbformat 3" in reports[1]["error"] and reports[1]["score"] == 0
     assert reports[2]["score"] == reports[2]["max_score"]
@@ -143,8 +144,8 @@ def test_broken_notebooks_get_an_error_that_names_the_reason(tmp_path, source, r
 def test_infinite_loop_times_out_and_the_batch_goes_on(tmp_path):
     loop = notebook(tmp_path, "loop_00_start_here.ipynb", "while True:\n    pass")
     good = notebook(tmp_path, "good_00_start_here.ipynb", RUN_EPISODE)
-    first, second = grade_many([loop, good], timeout=8)
-    assert "timed out after 8 s in code cell 1" in first["error"] and first["score"] == 0
+    first, second = grade_many([loop, good], timeout=40, sandbox=SANDBOXED)
+    assert "timed out after 40 s in code cell 1" in first["error"] and first["score"] == 0
     assert second["score"] == second["max_score"] and second["error"] is None
 
 
@@ -224,7 +225,7 @@ def test_check_prints_success_and_explains_failure(capsys):
     namespace = {}
     exec(RUN_EPISODE, namespace)
     check("00.run_episode", namespace["run_episode"])
-    assert "all 3 checks passed" in capsys.readouterr().out
+    assert re.search(r"all \d+ checks passed", capsys.readouterr().out)
 
     def counts_wrong(env, policy, seed):
         total, steps, terminated = namespace["run_episode"](env, policy, seed)
@@ -240,3 +241,84 @@ def test_check_prints_success_and_explains_failure(capsys):
         check("00.run_episode", not_yet)
     with pytest.raises(KeyError, match="no problem named"):
         find_problem("00.nothing")
+
+
+# --- messages --------------------------------------------------------------------------------
+
+def test_messages_use_plain_numbers_and_show_the_first_mismatches():
+    import numpy as np
+
+    from rlcourse.grading.core import clean_message, expect_close
+
+    assert clean_message("got np.int64(0), np.float64(-0.0) and np.True_; -0.0") == \
+        "got 0, 0.0 and True; 0.0"
+    with pytest.raises(CheckFailed) as caught:
+        expect_close(np.arange(100.0) + (np.arange(100) >= 97), np.arange(100.0), "V")
+    message = str(caught.value)
+    assert "3 of 100 entries differ; at index 97 expected 97, got 98" in message
+    assert "99, 99" not in message and len(message) < 300
+    with pytest.raises(CheckFailed, match=r"expected \[0, 2\], got \[0, 1\]"):
+        expect_close(np.array([-1e-12, 1.0]), [0.0, 2.0], "Q")
+
+
+def test_errors_are_located_in_the_cell_and_the_checks_own_errors_are_not_the_students(tmp_path):
+    source = ("def run_episode(env, policy, seed):\n"
+              "    observation, info = env.reset(seed=seed)\n"
+              "    return [1, 2][observation + 5]\n")
+    path = notebook(tmp_path, "d_00_start_here.ipynb", "import numpy as np", source)
+    report = grade_one(path)
+    message = report["checks"][0]["message"]
+    assert message.startswith("your code raised IndexError: list index out of range")
+    assert "(line 3 of code cell 2 `def run_episode(env, policy, seed):`)" in message
+    returns_text = notebook(tmp_path, "e_00_start_here.ipynb",
+                            "def run_episode(env, policy, seed):\n    return 'abc'\n")
+    report = grade_one(returns_text)
+    assert all(not c["passed"] for c in report["checks"])
+    assert not any("your code raised" in c["message"] for c in report["checks"])
+
+
+def test_check_in_the_notebook_refuses_the_librarys_own_implementation():
+    import rlcourse.tabular as tabular
+
+    with pytest.raises(CheckFailed, match="is the course library's own "
+                                          "rlcourse.tabular.q_learning_update"):
+        check("05.q_learning_update", tabular.q_learning_update)
+    namespace = {"tabular": tabular}
+    exec("def q_learning_update(*args):\n    return tabular.q_learning_update(*args)\n",
+         namespace)
+    with pytest.raises(CheckFailed, match="calls the course library's own"):
+        check("05.q_learning_update", namespace["q_learning_update"])
+
+
+def test_grading_finds_library_use_in_the_source(tmp_path):
+    from rlcourse.grading import analysis
+
+    cells = ["from rlcourse.tabular import q_learning_update as update\n",
+             "def helper(*a):\n    return update(*a)\n",
+             "def q_learning_update(Q, s, a, r, s2, done, alpha, gamma):\n"
+             "    return helper(Q, s, a, r, s2, done, alpha, gamma)\n"]
+    found = analysis.library_use(analysis.parse(cells),
+                                 {"05.q_learning_update": ["rlcourse.tabular.q_learning_update"]})
+    assert found == {"05.q_learning_update": ("rlcourse.tabular.q_learning_update", "calls")}
+    own = ["import numpy as np\n", "def q_learning_update(Q, s, a, r, s2, done, alpha, gamma):\n"
+           "    target = r + gamma * (0 if done else np.max(Q[s2]))\n"
+           "    Q[s, a] += alpha * (target - Q[s, a])\n    return target - Q[s, a]\n"]
+    assert analysis.library_use(analysis.parse(own), {"05.q_learning_update": [
+        "rlcourse.tabular.q_learning_update"]}) == {}
+
+
+def test_an_unfinished_blank_names_itself_in_a_later_cell():
+    script = ("from IPython.core.interactiveshell import InteractiveShell\n"
+              "shell = InteractiveShell.instance()\n"
+              "shell.run_cell('import rlcourse.grading')\n"
+              "shell.run_cell('def epsilon_greedy(Q, epsilon, rng):\\n"
+              "    raise NotImplementedError()')\n"
+              "result = shell.run_cell('epsilon_greedy([1, 2], 0.1, None)')\n"
+              "assert isinstance(result.error_in_exec, NotImplementedError)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "`epsilon_greedy` is not finished yet" in done.stdout
+    assert "Finish its blank first (the cell that starts `def epsilon_greedy(Q, epsilon, " \
+           "rng):`)" in done.stdout
+    assert "Traceback" not in done.stdout

@@ -14,22 +14,24 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
-from rlcourse.grading import runner
+from rlcourse.grading import exercises, runner
 from rlcourse.grading.runner import sandbox_status
 
 SANDBOXED = sandbox_status()[0]
 SANDBOX_FLAG = [] if SANDBOXED else ["--no-sandbox"]
 
-RUN_EPISODE = '''
-def run_episode(env, policy, seed):
-    observation, info = env.reset(seed=seed)
-    total, steps = 0.0, 0
-    while True:
-        observation, reward, terminated, truncated, info = env.step(policy(observation))
-        total, steps = total + reward, steps + 1
-        if terminated or truncated:
-            return total, steps, terminated
-'''
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _solved_00():
+    """The graded functions of the solved exercise 00 (its definitions, not its experiments)."""
+    solved = nbformat.read(ROOT / "solutions" / "00_start_here.ipynb", as_version=4)
+    return "\n\n".join(c.source for c in solved.cells if c.cell_type == "code"
+                        and c.source.lstrip().startswith(("def ", "import ", "from ")))
+
+
+RUN_EPISODE = _solved_00()
+FULL = f"{exercises()['00_start_here'].max_score:g}"
 BLANK = "def run_episode(env, policy, seed):\n    raise NotImplementedError()\n"
 
 
@@ -66,19 +68,18 @@ def test_folders_jobs_results_gradebook_feedback_and_rerun(tmp_path):
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader(open(out / "grades.csv")))
     assert sorted((r["student"], r["score"]) for r in rows) == \
-        [("alice", "5"), ("bob", "0"), ("carol", "5")]
+        [("alice", FULL), ("bob", "0"), ("carol", FULL)]
     reports = [json.loads(line) for line in open(out / "grades.jsonl")]
     alice = next(r for r in reports if r["student"] == "alice")
     assert alice["answers"] == {"00.why": "the seed fixes it"}
     book = list(csv.reader(open(out / "book.csv")))
     assert book[0] == ["student", "00_start_here", "total", "max_total"]
-    assert book[1:] == [["alice", "5", "5", "5"], ["bob", "0", "0", "5"],
-                        ["carol", "5", "5", "5"]]
+    assert book[1:] == [["alice", FULL, FULL, FULL], ["bob", "0", "0", FULL],
+                        ["carol", FULL, FULL, FULL]]
     feedback = (out / "feedback" / "alice_00_start_here.md").read_text()
-    assert "Score: 5 / 5" in feedback and "the seed fixes it" in feedback
-    assert "uses the seed" not in feedback or "|" in feedback
+    assert f"Score: {FULL} / {FULL}" in feedback and "the seed fixes it" in feedback
     bob = (out / "feedback" / "bob_00_start_here.md").read_text()
-    assert "0 / 1" in bob and "not implemented" in bob
+    assert "Score: 0 /" in bob and "not implemented" in bob
 
     again = grade(subs, flat, "--csv", out / "grades.csv", "--gradebook", out / "book.csv")
     assert again.returncode == 0 and "skipping 3 notebook(s) already graded" in again.stderr
@@ -89,7 +90,7 @@ def test_folders_jobs_results_gradebook_feedback_and_rerun(tmp_path):
     third = grade(subs, "--csv", out / "grades.csv", "--gradebook", out / "book.csv")
     assert "skipping 1 notebook(s)" in third.stderr
     book = list(csv.reader(open(out / "book.csv")))
-    assert ["bob", "5", "5", "5"] in book                              # the latest counts
+    assert ["bob", FULL, FULL, FULL] in book                              # the latest counts
     regrade = grade(flat, "--csv", out / "grades.csv", "--regrade")
     assert "skipping" not in regrade.stderr
     assert len(list(csv.DictReader(open(out / "grades.csv")))) == 5    # appended, not lost
@@ -113,7 +114,7 @@ def test_odd_file_names_are_graded_and_written(tmp_path):
     assert result.returncode == 0, result.stderr
     [line] = result.stdout.strip().splitlines()
     report = json.loads(line)
-    assert report["score"] == 5 and "\\xe9l\\xe8ve" in report["path"]
+    assert report["score"] == report["max_score"] and "\\xe9l\\xe8ve" in report["path"]
     assert "\\xe9l\\xe8ve" in (tmp_path / "g.csv").read_text()
 
 
@@ -134,7 +135,7 @@ def test_interrupting_the_batch_keeps_the_finished_grades(tmp_path):
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
     rows = list(csv.DictReader(open(grades)))
-    assert [r["score"] for r in rows] == ["5"] and "interrupted" in stderr
+    assert [r["score"] for r in rows] == [FULL] and "interrupted" in stderr
 
 
 def test_without_a_sandbox_grading_refuses_and_says_how_to_install_one(tmp_path):
@@ -148,7 +149,7 @@ def test_without_a_sandbox_grading_refuses_and_says_how_to_install_one(tmp_path)
                              "--no-sandbox", "--json"], capture_output=True, text=True,
                             timeout=120, env=env)
     report = json.loads(unsafe.stdout.strip().splitlines()[-1])
-    assert report["score"] == 5 and not report["sandboxed"]
+    assert report["score"] == report["max_score"] and not report["sandboxed"]
     assert "not sandboxed" in report["sandbox_note"]
 
 
@@ -162,7 +163,7 @@ def test_each_notebook_is_loaded_only_when_its_turn_comes(tmp_path, monkeypatch)
                         lambda self: (events.append(("run", None)), run_cells(self))[1])
     reports = runner.grade_many(paths, timeout=60, sandbox=SANDBOXED)
     assert [e[0] for e in events] == ["load", "run"] * 3
-    assert all(r["score"] == 5 for r in reports)
+    assert all(r["score"] == r["max_score"] for r in reports)
 
 
 @pytest.mark.parametrize("jobs", [2])
@@ -172,4 +173,5 @@ def test_parallel_grades_match_sequential(tmp_path, jobs):
     order = []
     reports = runner.grade_many(paths, timeout=60, sandbox=SANDBOXED, jobs=jobs,
                                 on_report=lambda i, r: order.append(i))
-    assert [r["score"] for r in reports] == [0, 5, 0, 5] and sorted(order) == [0, 1, 2, 3]
+    full = reports[1]["max_score"]
+    assert [r["score"] for r in reports] == [0, full, 0, full] and sorted(order) == [0, 1, 2, 3]

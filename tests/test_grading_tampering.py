@@ -124,6 +124,12 @@ sys.modules["numpy"] = fake
 """
 
 
+def appended_cell(blank=BLANK_00):
+    """The number of the first code cell `with_cells` appends to `blank`."""
+    notebook = nbformat.read(blank, as_version=4)
+    return sum(c.cell_type == "code" for c in notebook.cells) + 1
+
+
 def with_cells(blank, tmp_path, name, *sources, at=None):
     notebook = nbformat.read(blank, as_version=4)
     cells = [new_code_cell(source) for source in sources]
@@ -185,12 +191,13 @@ def test_system_files_are_unreadable_and_never_quoted(tmp_path, source, named):
     assert any("system files" in w for w in report["warnings"])
 
 
-@pytest.mark.parametrize("source, named", [(OS_EXIT, "ended the grading process in code cell 5"),
+@pytest.mark.parametrize("source, named", [(OS_EXIT, "ended the grading process in code cell "),
                                            (SYS_EXIT, "SystemExit")], ids=["os_exit", "sys_exit"])
 def test_exiting_scores_zero_and_says_so(tmp_path, source, named):
     path = with_cells(BLANK_00, tmp_path, "mallory_00_start_here.ipynb", source)
     report = grade(path)
     assert named in report["error"], report["error"]
+    assert f"code cell {appended_cell()}" in report["error"]
 
 
 @needs_sandbox
@@ -235,8 +242,8 @@ def test_garbage_on_the_grader_socket_ends_only_this_notebook(tmp_path):
     path = with_cells(BLANK_00, tmp_path, "mallory_00_start_here.ipynb", SOCKET_GARBAGE)
     good = with_cells(BLANK_00, tmp_path, "alice_00_start_here.ipynb")
     report, other = grade_many([path, good], timeout=90, sandbox=SANDBOXED)
-    assert report["score"] == 0 and "broke its connection to the grader in code cell 5" in \
-        report["error"], report["error"]
+    assert report["score"] == 0 and "broke its connection to the grader in code cell " \
+        f"{appended_cell()}" in report["error"], report["error"]
     assert other["error"] is None  # a blank: zero, but graded normally
 
 

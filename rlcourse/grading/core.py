@@ -200,11 +200,14 @@ def not_implemented_message(problem):
 
 # --- library equivalents ---------------------------------------------------------------------
 
-def resolve(qualified):
-    """The object named by ``"package.module.attribute"``, or None."""
+def resolve(qualified, only_loaded=False):
+    """The object named by ``"package.module.attribute"``, or None (also when
+    `only_loaded` and its module has not been imported yet)."""
     import importlib
 
     module_name, _, attribute = qualified.rpartition(".")
+    if only_loaded and module_name not in sys.modules:
+        return None
     try:
         return getattr(importlib.import_module(module_name), attribute)
     except (ImportError, AttributeError, ValueError):
@@ -217,9 +220,8 @@ def library_use(obj, qualified_names):
     resolved in its globals); else None."""
     targets = {}
     for name in qualified_names:
-        target = resolve(name)
-        if target is not None:
-            targets[name] = target
+        target = resolve(name, only_loaded=True)  # not loaded: nothing can refer to it yet
+        targets[name] = target
     if not targets:
         return None
 
@@ -233,7 +235,7 @@ def library_use(obj, qualified_names):
         return False
 
     for name, target in targets.items():
-        if same(obj, target) or same(getattr(obj, "func", None), target):
+        if target is not None and (same(obj, target) or same(getattr(obj, "func", None), target)):
             return "is", name
     seen = set()
     todo = [obj]
@@ -246,6 +248,10 @@ def library_use(obj, qualified_names):
             names = _names(code)
             values = [namespace.get(n) for n in names if n in namespace] + closure
             for name, target in targets.items():
+                if set(name.split(".")) <= names:  # e.g. `import scipy.special` inside it
+                    return "calls", name
+                if target is None:
+                    continue
                 module_name, _, attribute = name.rpartition(".")
                 for value in values:
                     if same(value, target):
@@ -290,7 +296,8 @@ def _has_contents(cell):
 
 
 def _names(code):
-    names = set(code.co_names) | set(code.co_freevars)
+    names = set(code.co_names) | set(code.co_freevars) | set(code.co_varnames)
+    names |= {part for name in code.co_names if "." in name for part in name.split(".")}
     for const in code.co_consts:
         if isinstance(const, types.CodeType):
             names |= _names(const)

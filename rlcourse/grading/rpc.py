@@ -118,9 +118,14 @@ class Peer:
                 self.on_reply(message)
             if "error" in message:
                 raise self._error(message["error"])
-            return self.codec.decode(message.get("ok"), blobs,
-                                     grad=lambda value, record: self._rebuild(value, record,
-                                                                              originals))
+            try:
+                return self.codec.decode(message.get("ok"), blobs,
+                                         grad=lambda value, record: self._rebuild(
+                                             value, record, originals))
+            except RecursionError:
+                raise student_error({"type": "ValueError", "bases": ["ValueError"],
+                                     "message": "the value your code returned is nested too "
+                                     "deeply to be checked"}) from None
         except (wire.WireError, KeyError, TypeError, ValueError, IndexError,
                 AttributeError) as error:
             if isinstance(error, StudentError):

@@ -440,6 +440,7 @@ def _parallel(paths, jobs, options, deliver):
 
 def _worker(slot, tasks, results, options):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the batch
+    sandbox._zygotes.clear()  # the parent's, copied by fork: not ours to use or close
     try:
         import torch
 

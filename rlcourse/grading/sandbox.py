@@ -41,7 +41,7 @@ from functools import lru_cache
 from pathlib import Path
 
 OUTPUT_LIMIT = 64 * 2**20      # bytes per written file (stdout included)
-UID_BASE = 1_000_000           # sandbox uids: UID_BASE + 64 * (pid % 10000) + slot
+UID_BASE = 1_000_000           # sandbox uids: UID_BASE + 64 * grader's pid + slot
 INSTALL_HINT = ("install bubblewrap (Debian/Ubuntu: `sudo apt-get install bubblewrap`, "
                 "Fedora: `sudo dnf install bubblewrap`) and run the grader as root, so that "
                 "each notebook runs as an unprivileged user in its own sandbox; or pass "
@@ -50,7 +50,7 @@ INSTALL_HINT = ("install bubblewrap (Debian/Ubuntu: `sudo apt-get install bubble
 
 def slot_uid(slot: int) -> int:
     """A uid for parallel job `slot` of this grader, distinct from other graders'."""
-    return UID_BASE + 64 * (os.getpid() % 10000) + slot
+    return UID_BASE + 64 * (os.getpid() % 4194304) + slot % 64  # pids are < 2**22
 
 
 def _package_dir() -> Path:

@@ -82,8 +82,8 @@ class Channel:
         try:
             header = json.loads(self._read(size, deadline).decode("utf-8"))
             message, sizes = header["m"], header["b"]
-        except (ValueError, KeyError, TypeError) as error:
-            raise WireError(f"malformed message: {error}") from None
+        except (ValueError, KeyError, TypeError, RecursionError) as error:
+            raise WireError(f"malformed message: {type(error).__name__}") from None
         if not isinstance(sizes, list) or sum(map(int, sizes)) > MAX_MESSAGE:
             raise WireError("the message's data is too large")
         blobs = [self._read(int(n), deadline) if n else b"" for n in sizes]
