@@ -4,7 +4,8 @@ One training run per seed with `rlcourse.deep.dqn.DQN`'s default hyperparameters
 2,000 environment steps the greedy policy plays 20 episodes (seeds 10,000 to 10,019); the
 run counts as solved at the first evaluation whose mean return reaches 475. Target: solved
 within 50,000 steps for every seed, and 50,000 steps in at most about 36 s of wall time on
-the course machine with one torch thread (half of Stable-Baselines3's tuned DQN, 72 s).
+a quiet course machine with one torch thread. The 36 s is the course's own speed target,
+not a measured comparison: no timing of another library is recorded in this repository.
 
 Per seed: ``solved_step`` (None if never), ``final_eval`` (the last evaluation's mean),
 ``steps`` trained, ``seconds`` (the whole run's wall time, evaluations included),

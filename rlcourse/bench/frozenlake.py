@@ -40,8 +40,10 @@ SECONDS_TARGET = 30.0
 # the episodes, and epsilon: ("linear", fraction) falls from 1 to 0 over that fraction of the
 # episodes; ("harmonic", c) is c / (c + episode), GLIE. Q-learning learns the greedy policy's
 # values whatever it does, so it can stop exploring; SARSA learns the values of what it
-# does, and its non-greedy values go stale unless exploration fades slowly (measured: with
-# the linear schedule SARSA reaches 0.85-0.87 on 8x8, with the harmonic one 0.88-0.89).
+# does, and its non-greedy values go stale unless exploration fades slowly. On 8x8 over
+# seeds 0-4, SARSA's greedy policy succeeds in 0.853-0.879 of 10,000 episodes with the
+# linear schedule and in 0.859-0.894 with the harmonic one (higher on 4 of the 5 seeds):
+# rlcourse/data/frozenlake/sarsa_schedules.json, from `rlcourse train sarsa-schedules`.
 SETTINGS = {
     ("q_learning", "4x4"): dict(episodes=20_000, gamma=0.99, alpha=(0.1, 0.01), decay=0.8,
                                 epsilon=("linear", 0.8)),

@@ -19,8 +19,10 @@ The interface is Stable-Baselines3's: ``DQN(env, ...)``, ``.learn(total_timestep
 ``.predict(obs, deterministic=True)`` returning ``(action, None)``, ``.save(path)`` and
 ``DQN.load(path)``. Every hyperparameter is an explicit argument with a default (CleanRL
 style); with the defaults the greedy policy first reaches a mean of 475 on CartPole-v1
-within 50,000 steps (22,000, 34,000 and 42,000 for seeds 0, 1, 2: ``rlcourse bench
-dqn-cartpole``), though, as is usual for DQN on CartPole, it can fall back later.
+within 50,000 steps: at 22,000, 34,000, 42,000, 12,000 and 40,000 steps for seeds 0-4 in
+the shipped curves (``rlcourse/data/cartpole/curves.csv``, rows dqn/full, from ``rlcourse
+train cartpole --algo dqn --seeds 0 1 2 3 4``, which evaluates as ``rlcourse bench
+dqn-cartpole`` does), though, as is usual for DQN on CartPole, it can fall back later.
 """
 
 import time
