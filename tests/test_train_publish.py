@@ -53,8 +53,9 @@ CASES = {
 
 
 def snapshot(folder):
+    """Every file under `folder` (FetchSlide's shipped folder aside: another command's)."""
     return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*"))
-            if p.is_file()}
+            if p.is_file() and "fetchslide" not in p.relative_to(folder).parts}
 
 
 def destination(tmp_path, name, shipped):
