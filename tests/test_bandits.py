@@ -355,8 +355,9 @@ def test_checks_catch_a_copy_instead_of_an_in_place_update():
 
 def test_checks_catch_nan_for_untried_arms_at_the_first_step():
     failed = _failed("01.ucb_scores", lambda Q, N, t, c: Q + c * np.sqrt(np.log(t) / N))
-    assert list(failed) == ["other_values_and_the_first_step"]
-    assert "0 / 0 is nan" in failed["other_values_and_the_first_step"]
+    # UCB at t = 1 is a visible check now, and the hidden one covers it on other inputs
+    assert list(failed) == ["first_step_scores_are_all_infinite", "other_values_and_the_first_step"]
+    assert "0 / 0 is nan" in failed["first_step_scores_are_all_infinite"]
 
 
 def test_checks_catch_greedy_posterior_means_instead_of_sampling():
