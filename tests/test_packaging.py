@@ -154,9 +154,11 @@ def setup_script(monkeypatch):
     spec.loader.exec_module(module)
     module.calls = []
 
-    def pip(*args):
+    def pip(*args, output=None):
         constraints = [Path(a).read_text() for a in args if a.endswith("constraints.txt")]
         module.calls.append((args, constraints))
+        if output is not None and getattr(module, "pip_output", None):
+            output.extend(module.pip_output.pop(0))
         return module.pip_status.pop(0) if getattr(module, "pip_status", None) else 0
 
     monkeypatch.setattr(module, "pip", pip)
@@ -200,6 +202,41 @@ def test_setup_falls_back_to_the_ranges_when_the_pins_do_not_install(setup_scrip
     assert "-c" in first and second == ("-e", ".[dev]", "torch==2.13.0") and constraints == []
 
 
+# what pip 26 printed on Debian's Python 3.11.2 (soupsieve 4.1.5 needs Python >= 3.11.5)
+PIP_NO_RELEASE = """ERROR: Cannot install nbconvert because these package versions have conflicting dependencies.
+
+The conflict is caused by:
+    beautifulsoup4 4.15.0 depends on soupsieve>=1.6.1
+    The user requested (constraint) soupsieve==4.1.5
+
+Additionally, some packages in these conflicts have no matching distributions available for your environment:
+    soupsieve
+
+To fix this you could try to:
+""".splitlines(keepends=True)
+
+
+def test_setup_lets_go_only_of_the_pins_this_python_cannot_install(setup_script):
+    assert setup_script.unavailable(PIP_NO_RELEASE) == {"soupsieve"}
+    assert setup_script.unavailable(["ERROR: No matching distribution found for Soup_Sieve==4.1.5\n"]) \
+        == {"soup-sieve"}
+    setup_script.pip_status, setup_script.pip_output = [1, 0], [PIP_NO_RELEASE]
+    setup_script.install_course("torch==2.13.0")
+    (_, [first]), (second, [constraints]) = setup_script.calls
+    assert "soupsieve==" in first and "-c" in second
+    assert "soupsieve==" not in constraints and "numpy==" in constraints  # the rest stays pinned
+
+
 def test_setup_reads_the_recorded_torch(setup_script):
     assert setup_script.pins()["torch"] == constraints()[0]["torch"]
     assert setup_script.recorded_python() == constraints()[1]
+
+
+def test_setup_upgrades_a_pip_too_old_to_resolve_the_constraints(setup_script, monkeypatch):
+    monkeypatch.setattr(setup_script, "pip_version", lambda: (23, 0))
+    setup_script.upgrade_old_pip()
+    assert setup_script.calls[0][0] == ("--upgrade", "pip")
+    setup_script.calls.clear()
+    monkeypatch.setattr(setup_script, "pip_version", lambda: (24, 1))
+    setup_script.upgrade_old_pip()
+    assert setup_script.calls == []

@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CONSTRAINTS = ROOT / "constraints.txt"
 CPU_INDEX = "https://download.pytorch.org/whl/cpu"
 NOT_PINNED = {"rlcourse", "pip", "setuptools", "wheel"}
+MIN_PIP = (23, 2)
 
 
 def say(text=""):
@@ -48,10 +49,34 @@ def fail(text):
     sys.exit(1)
 
 
-def pip(*args):
+def pip(*args, output=None):
+    """`pip install ARGS`; its output is shown and, given a list `output`, kept there too."""
     command = [sys.executable, "-m", "pip", "install", *args]
     say("$ " + " ".join(["python", "-m", "pip", "install", *args]))
-    return subprocess.call(command, cwd=ROOT)
+    if output is None:
+        return subprocess.call(command, cwd=ROOT)
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    for line in process.stdout:
+        sys.stdout.write(line)
+        output.append(line)
+    return process.wait()
+
+
+def unavailable(output):
+    """Packages pip found no release of for this Python in the versions asked (its output)."""
+    names, inside = set(), False
+    for line in output:
+        found = re.match(r"ERROR: No matching distribution found for ([A-Za-z0-9._-]+)", line)
+        if found:
+            names.add(normalise(found.group(1)))
+        if "no matching distributions available for your environment" in line:
+            inside = True
+        elif inside and re.match(r"^\s{4}[A-Za-z0-9._-]+\s*$", line):
+            names.add(normalise(line))
+        elif inside and line.strip():
+            inside = False
+    return names
 
 
 def pins(path=CONSTRAINTS):
@@ -94,6 +119,23 @@ def check_pip():
                        stderr=subprocess.DEVNULL) != 0:
         fail(f"{sys.executable} has no pip: run `{sys.executable} -m ensurepip --upgrade` "
              "(Debian/Ubuntu: `apt-get install python3-pip python3-venv`), then this again.")
+
+
+def pip_version():
+    output = subprocess.run([sys.executable, "-m", "pip", "--version"], capture_output=True,
+                            text=True).stdout
+    match = re.match(r"pip (\d+)\.(\d+)", output)
+    return (int(match.group(1)), int(match.group(2))) if match else (0, 0)
+
+
+def upgrade_old_pip():
+    """pip before 23.2 backtracks for many minutes over `-e .[dev] -c constraints.txt`
+    (seen with Debian's pip 23.0.1; pip 23.2.1 resolves it at once): upgrade it first."""
+    if pip_version() < MIN_PIP:
+        say(f"pip {'.'.join(map(str, pip_version()))} is older than "
+            f"{'.'.join(map(str, MIN_PIP))}: upgrading it first")
+        if pip("--upgrade", "pip") != 0:
+            say("could not upgrade pip; continuing with the old one")
 
 
 def in_virtual_environment():
@@ -143,18 +185,39 @@ def install_torch(wanted):
 
 
 def install_course(torch_line):
-    """`pip install -e .[dev]` with CI's versions (torch pinned to the one installed)."""
+    """`pip install -e .[dev]` with CI's versions (torch pinned to the one installed).
+
+    A pinned release that this Python cannot install (e.g. one that needs Python 3.11.5 on
+    Debian's 3.11.2) is let go and the rest stays pinned; if pip still fails, the course is
+    installed within pyproject.toml's ranges.
+    """
     lines = [line for line in CONSTRAINTS.read_text(encoding="utf-8").splitlines()
              if not normalise(line.split("==")[0]) == "torch"]
+    pinned = set(pins()) - {"torch"}
+    released = []
+    say("Installing the course with the versions CI tested (constraints.txt)")
     with tempfile.TemporaryDirectory() as folder:
         constraints = Path(folder) / "constraints.txt"
-        constraints.write_text("\n".join(lines + [torch_line]) + "\n", encoding="utf-8")
-        say("Installing the course with the versions CI tested (constraints.txt)")
-        if pip("-e", ".[dev]", "-c", str(constraints)) == 0:
-            return
-    say(f"The versions CI tested (Python {recorded_python()}) do not all install on Python "
-        f"{platform.python_version()}: installing within pyproject.toml's ranges instead. "
-        "The course works; a few stored outputs may differ in the last digits.")
+        for _ in range(6):
+            kept = [line for line in lines if normalise(line.split("==")[0]) not in released]
+            constraints.write_text("\n".join(kept + [torch_line]) + "\n", encoding="utf-8")
+            output = []
+            if pip("-e", ".[dev]", "-c", str(constraints), output=output) == 0:
+                if released:
+                    say(f"Installed the versions CI tested, except {', '.join(released)}: "
+                        f"Python {platform.python_version()} cannot install CI's release "
+                        "of these, so pip chose others.")
+                return
+            missing = sorted((unavailable(output) & pinned) - set(released))
+            if not missing:
+                break
+            say(f"CI's release of {', '.join(missing)} does not install on Python "
+                f"{platform.python_version()}: trying again without pinning "
+                + ("it" if len(missing) == 1 else "them"))
+            released += missing
+    say(f"The versions CI tested (Python {recorded_python()}) do not install together on "
+        f"Python {platform.python_version()}: installing within pyproject.toml's ranges "
+        "instead. The course works; a few stored outputs may differ in the last digits.")
     if pip("-e", ".[dev]", torch_line) != 0:
         fail("installing the course failed: see pip's message above.")
 
@@ -216,6 +279,7 @@ def main(argv):
     if externally_managed():
         return rerun_in_venv(argv)
     check_pip()
+    upgrade_old_pip()
     say(f"Python {platform.python_version()} at {sys.executable}")
     torch_line = install_torch(pins()["torch"])
     install_course(torch_line)
