@@ -1,16 +1,27 @@
-"""Exercise 08: the pieces of REINFORCE.
+"""Exercise 08: REINFORCE with a baseline, from its pieces to a policy that balances CartPole.
 
 The student writes ``returns_to_go(rewards, gamma)`` (numpy: G_t for every step),
-``normalize_returns(returns)`` (numpy: mean 0, std 1, no NaN for one step) and
-``reinforce_loss(log_probs, returns)`` (torch: ``-sum(log_probs * returns)`` with the
-returns treated as constants).
+``normalize_returns(returns)`` (numpy: mean 0, std 1, no NaN for one step),
+``reinforce_loss(log_probs, weights)`` (torch: ``-sum(log_probs * weights)`` with the
+weights treated as constants) and ``train_reinforce(n_episodes, seed)``, the training loop
+with a learned baseline on CartPole-v1, which returns ``(policy, training returns)``; its
+greedy policy must last at least 195 steps on average over 10 test episodes.
 """
 
 import numpy as np
 
-from rlcourse.grading.core import Exercise, expect, expect_close
+from rlcourse.grading.core import CheckFailed, Exercise, expect, expect_close
 
-EXERCISE = Exercise("08_reinforce", "REINFORCE: returns and the loss")
+EXERCISE = Exercise("08_reinforce", "REINFORCE with a baseline on CartPole")
+EXERCISE.library_equivalents("08.returns_to_go", "rlcourse.deep.reinforce.returns_to_go",
+                             "rlcourse.deep.reinforce.episode_weights")
+EXERCISE.library_equivalents("08.normalize_returns", "rlcourse.deep.reinforce.normalize")
+EXERCISE.library_equivalents("08.reinforce_loss", "rlcourse.deep.reinforce.reinforce_loss")
+EXERCISE.library_equivalents("08.train_reinforce", "rlcourse.deep.reinforce.REINFORCE",
+                             "rlcourse.deep.reinforce.REINFORCE.learn",
+                             "rlcourse.deep.reinforce.REINFORCE.update",
+                             "rlcourse.deep.reinforce.reinforce_loss",
+                             "rlcourse.deep.reinforce.returns_to_go")
 
 
 def _rtg(rewards, gamma):
@@ -94,31 +105,44 @@ def normalize_other_returns(normalize_returns):
     _check_normalize(normalize_returns, [0.0] * 6, "six returns of 0 (a FrozenLake failure)")
 
 
-def _check_loss(reinforce_loss, log_probs, returns, what, returns_need_grad=False):
+def _number(x):
+    """A plain number for a message: 4 decimals, no -0."""
+    x = round(float(x), 4)
+    return f"{x + 0.0:g}" if x != 0 else "0"
+
+
+def _check_loss(reinforce_loss, log_probs, weights, what, weights_need_grad=False):
     import torch
 
     lp = torch.tensor(log_probs, dtype=torch.float64, requires_grad=True)
-    ret = torch.tensor(returns, dtype=torch.float64, requires_grad=returns_need_grad)
-    loss = reinforce_loss(lp, ret)
+    w = torch.tensor(weights, dtype=torch.float64, requires_grad=weights_need_grad)
+    loss = reinforce_loss(lp, w)
     expect(isinstance(loss, torch.Tensor), f"{what}: return a torch tensor (so that "
            f"loss.backward() works), got {type(loss).__name__}")
     expect(loss.dim() == 0, f"{what}: the loss must be one number (shape ()), got shape "
            f"{tuple(loss.shape)}. Hint: .sum()")
-    expected = -float(np.sum(np.array(log_probs) * np.array(returns)))
-    if np.isclose(loss.item(), -expected):
-        expect(False, f"{what}: your loss is {loss.item():.4f}, the negative of the right "
-               f"{expected:.4f}. Optimizers minimise: the loss is -sum(log_prob * return)")
-    expect(np.isclose(loss.item(), expected), f"{what}: expected loss {expected:.4f}, got "
-           f"{loss.item():.4f} (hint: -(log_probs * returns).sum())")
+    expected = -float(np.sum(np.array(log_probs) * np.array(weights)))
+    got = float(loss.detach())
+    if np.isclose(got, -expected) and not np.isclose(expected, 0.0):
+        expect(False, f"{what}: your loss is {_number(got)}, the negative of the right "
+               f"{_number(expected)}. Optimizers minimise: the loss is "
+               "-sum(log_prob * weight)")
+    mean = expected / len(log_probs)
+    if np.isclose(got, mean) and len(log_probs) > 1:
+        expect(False, f"{what}: your loss is {_number(got)}, the mean over steps; the "
+               f"REINFORCE loss is the sum, {_number(expected)}")
+    expect(np.isclose(got, expected), f"{what}: expected loss {_number(expected)}, got "
+           f"{_number(got)} (hint: minus the sum over steps of log_prob times weight)")
     expect(loss.requires_grad, f"{what}: the loss has no gradient; do not convert log_probs "
            "to numpy or call .item() or .detach() on them")
     loss.backward()
-    expect_close(lp.grad.numpy(), -np.array(returns), f"{what}: gradient of the loss with "
-                 "respect to log_probs (it should be -returns)")
-    if returns_need_grad:
-        expect(ret.grad is None or torch.all(ret.grad == 0),
-               f"{what}: gradient flowed into the returns; they are constants in REINFORCE "
-               "(a baseline's output, for instance). Hint: returns.detach()")
+    expect(lp.grad is not None, f"{what}: no gradient reaches log_probs")
+    expect_close(lp.grad.numpy(), -np.array(weights), f"{what}: gradient of the loss with "
+                 "respect to log_probs (it should be minus the weights)")
+    if weights_need_grad:
+        expect(w.grad is None or bool(torch.all(w.grad == 0)),
+               f"{what}: gradient flowed into the weights; they are constants in REINFORCE "
+               "(a baseline's output, for instance). Hint: weights.detach()")
 
 
 @EXERCISE.check("08.reinforce_loss", points=1)
@@ -127,9 +151,94 @@ def loss_of_a_short_episode(reinforce_loss):
     _check_loss(reinforce_loss, [-0.5, -1.0, -0.2], [3.0, 2.0, 1.0], "three steps")
 
 
+@EXERCISE.check("08.reinforce_loss", points=1)
+def loss_treats_weights_as_constants(reinforce_loss):
+    """weights that carry a gradient (G_t minus a baseline) get none from the loss"""
+    _check_loss(reinforce_loss, [-0.7, -0.1, -2.0, -0.4], [1.5, -0.5, 0.25, -1.25],
+                "four steps whose weights come from a baseline network",
+                weights_need_grad=True)
+
+
 @EXERCISE.check("08.reinforce_loss", points=2, hidden=True)
-def loss_treats_returns_as_constants(reinforce_loss):
-    """returns that require grad (an advantage from a baseline) get no gradient"""
+def loss_of_other_episodes(reinforce_loss):
+    """random episodes, with and without a gradient on the weights"""
     rng = np.random.default_rng(13)
     _check_loss(reinforce_loss, -rng.exponential(size=12), rng.normal(size=12),
-                "12 steps whose returns carry a gradient", returns_need_grad=True)
+                "12 steps whose weights carry a gradient", weights_need_grad=True)
+    _check_loss(reinforce_loss, -rng.exponential(size=30), rng.normal(size=30),
+                "30 steps")
+    _check_loss(reinforce_loss, [-0.3], [2.0], "one step", weights_need_grad=True)
+
+
+# --- the training loop ------------------------------------------------------------------------
+
+TRAIN_EPISODES = 300
+TEST_EPISODES = 10
+BALANCED = 195.0
+
+
+def _greedy_returns(policy, seeds):
+    """Returns of the policy's most probable actions on CartPole-v1 from each reset seed."""
+    import gymnasium as gym
+    import torch
+
+    env = gym.make("CartPole-v1")
+    out = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        total, done = 0.0, False
+        while not done:
+            with torch.no_grad():
+                logits = policy(torch.as_tensor(np.asarray(obs, np.float32)[None]))
+            action = int(np.asarray(logits.detach(), dtype=float).reshape(-1).argmax())
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        out.append(total)
+    return np.array(out)
+
+
+def _check_training(train_reinforce, seed, test_seeds, what):
+    import torch
+
+    result = train_reinforce(n_episodes=TRAIN_EPISODES, seed=seed)
+    expect(isinstance(result, (tuple, list)) and len(result) == 2,
+           f"{what}: train_reinforce should return the pair (policy, returns), got "
+           f"{type(result).__name__}")
+    policy, returns = result
+    expect(isinstance(policy, torch.nn.Module), f"{what}: the first thing returned should be "
+           f"the policy network (an mlp), got {type(policy).__name__}")
+    try:
+        returns = np.asarray(returns, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise CheckFailed(f"{what}: the second thing returned should be the list of training "
+                          "returns (numbers)") from None
+    expect(len(returns) == TRAIN_EPISODES,
+           f"{what}: with n_episodes={TRAIN_EPISODES} you returned {len(returns)} training "
+           f"returns; give one per episode, {TRAIN_EPISODES} in all")
+    outside = returns[(returns < 1) | (returns > 500)]
+    if outside.size:
+        expect(False, f"{what}: a CartPole return is the number of steps, 1 to 500; yours "
+               f"include {_number(outside[0])}")
+    scores = _greedy_returns(policy, test_seeds)
+    expect(scores.mean() >= BALANCED,
+           f"{what}: your trained policy, acting greedily, kept the pole up for "
+           f"{scores.mean():.1f} steps on average over {len(scores)} test episodes "
+           f"(training returns: {returns[:20].mean():.1f} in the first 20 episodes, "
+           f"{returns[-20:].mean():.1f} in the last 20); a policy that balances lasts at "
+           f"least {BALANCED:g}. Hints: minimise reinforce_loss (do not negate it); "
+           "zero_grad, backward, step after every batch; log-probabilities of the actions "
+           "you took, in the order you took them; weights from the returns to go minus the "
+           "baseline, normalised over the batch")
+
+
+@EXERCISE.check("08.train_reinforce", points=3)
+def balances_cartpole(train_reinforce):
+    """300 episodes with seed 0; the greedy policy lasts at least 195 steps on average"""
+    _check_training(train_reinforce, 0, range(1000, 1000 + TEST_EPISODES), "seed 0")
+
+
+@EXERCISE.check("08.train_reinforce", points=3, hidden=True)
+def balances_cartpole_with_another_seed(train_reinforce):
+    """the same with another seed and other test episodes"""
+    _check_training(train_reinforce, 7, range(5000, 5000 + TEST_EPISODES), "seed 7")

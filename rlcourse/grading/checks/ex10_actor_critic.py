@@ -4,7 +4,10 @@ The student writes ``n_step_advantages(rewards, values, last_value, terminated, 
 (one environment's rollout of T steps: A_t = G_t - V(s_t) with G_t = r_t + gamma G_{t+1},
 G_T = last_value, no bootstrap across a terminal step) and
 ``actor_critic_losses(logits, actions, advantages, returns, values)`` (torch: the policy
-loss with the advantage held constant, the value loss and the mean entropy).
+loss with the advantage held constant, the value loss and the mean entropy), and ``train_a2c(total_steps, seed)``, the training loop on
+CartPole-v1 (rollouts that stop at an episode's end, bootstrapping after a truncation and
+not after a termination), which returns ``(actor, finished episodes' returns)``; its greedy
+policy must last at least 100 steps on average over 10 test episodes.
 """
 
 import numpy as np
@@ -12,7 +15,17 @@ import torch
 
 from rlcourse.grading.core import Exercise, expect, expect_close
 
-EXERCISE = Exercise("10_actor_critic", "Actor-critic: advantages and losses")
+EXERCISE = Exercise("10_actor_critic", "Advantage actor-critic on CartPole")
+EXERCISE.library_equivalents("10.n_step_advantages", "rlcourse.deep.actor_critic.advantages",
+                             "rlcourse.deep.actor_critic.n_step_returns")
+EXERCISE.library_equivalents("10.actor_critic_losses",
+                             "rlcourse.deep.actor_critic.actor_critic_losses")
+EXERCISE.library_equivalents("10.train_a2c", "rlcourse.deep.actor_critic.A2C",
+                             "rlcourse.deep.actor_critic.A2C.learn",
+                             "rlcourse.deep.actor_critic.OneStepActorCritic",
+                             "rlcourse.deep.actor_critic.advantages",
+                             "rlcourse.deep.actor_critic.n_step_returns",
+                             "rlcourse.deep.actor_critic.actor_critic_losses")
 
 
 def _reference_advantages(rewards, values, last_value, terminated, gamma):
@@ -142,3 +155,72 @@ def other_batches(actor_critic_losses):
     for seed, n, actions in [(1, 1, 2), (2, 40, 4), (3, 7, 9)]:
         _check_losses(actor_critic_losses, seed, n, actions, f"a batch of {n} states, "
                       f"{actions} actions")
+
+
+# --- the training loop ------------------------------------------------------------------------
+
+TRAIN_STEPS = 25_000
+TEST_EPISODES = 10
+LEARNED = 100.0
+
+
+def _greedy_returns(actor, seeds):
+    """Returns of the actor's most probable actions on CartPole-v1 from each reset seed."""
+    import gymnasium as gym
+
+    env = gym.make("CartPole-v1")
+    out = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        total, done = 0.0, False
+        while not done:
+            with torch.no_grad():
+                logits = actor(torch.as_tensor(np.asarray(obs, np.float32)[None]))
+            action = int(np.asarray(logits.detach(), dtype=float).reshape(-1).argmax())
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        out.append(total)
+    return np.array(out)
+
+
+def _check_training(train_a2c, seed, test_seeds, what):
+    result = train_a2c(total_steps=TRAIN_STEPS, seed=seed)
+    expect(isinstance(result, (tuple, list)) and len(result) == 2,
+           f"{what}: train_a2c should return the pair (actor, returns), got "
+           f"{type(result).__name__}")
+    actor, returns = result
+    expect(isinstance(actor, torch.nn.Module), f"{what}: the first thing returned should be "
+           f"the actor network (an mlp), got {type(actor).__name__}")
+    try:
+        returns = np.asarray(returns, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        returns = None
+    expect(returns is not None and len(returns) > 0,
+           f"{what}: the second thing returned should be the list of the returns of the "
+           "episodes that finished during training")
+    expect(returns.sum() <= TRAIN_STEPS + 1e-6 and np.all(returns >= 1),
+           f"{what}: your {len(returns)} training returns add up to {returns.sum():.0f} "
+           f"steps, more than the {TRAIN_STEPS} you were asked to take (or include returns "
+           "under 1); count each environment step once")
+    scores = _greedy_returns(actor, test_seeds)
+    expect(scores.mean() >= LEARNED,
+           f"{what}: your trained actor, acting greedily, kept the pole up for "
+           f"{scores.mean():.1f} steps on average over {len(scores)} test episodes "
+           f"(the last 20 training episodes: {returns[-20:].mean():.1f}); it should "
+           f"manage at least {LEARNED:g}. Hints: minimise policy + 0.5 value - 0.01 "
+           "entropy (the minus on the entropy, not on the policy loss); zero_grad, "
+           "backward, step after every rollout; the advantages of the steps in the order "
+           "you took them")
+
+
+@EXERCISE.check("10.train_a2c", points=3)
+def learns_cartpole(train_a2c):
+    """25,000 steps with seed 0; the greedy actor lasts at least 100 steps on average"""
+    _check_training(train_a2c, 0, range(1000, 1000 + TEST_EPISODES), "seed 0")
+
+
+@EXERCISE.check("10.train_a2c", points=3, hidden=True)
+def learns_cartpole_with_another_seed(train_a2c):
+    """the same with another seed and other test episodes"""
+    _check_training(train_a2c, 3, range(5000, 5000 + TEST_EPISODES), "seed 3")

@@ -10,14 +10,28 @@ The student writes
   ``-(|achieved_goals[t + 1] - goal| > threshold)``;
 * ``critic_loss(q, rewards, next_q, gamma)``: the mean squared error between ``q`` and the
   fixed target ``clip(r + gamma next_q, -1 / (1 - gamma), 0)``;
-* ``actor_loss(q_pi, pi, action_l2)``: ``-mean(q_pi) + action_l2 * mean(pi ** 2)``.
+* ``actor_loss(q_pi, pi, action_l2)``: ``-mean(q_pi) + action_l2 * mean(pi ** 2)``, with
+  gradients through both terms;
+* ``train_her(n_episodes, seed)``: DDPG+HER on ``rlcourse/PointGoal-v0`` with the pieces
+  above, returning ``(actor, training successes)``; the actor without noise must reach at
+  least 40% of 50 test goals.
 """
 
 import numpy as np
 
 from rlcourse.grading.core import Exercise, expect, expect_close
 
-EXERCISE = Exercise("11_fetchslide", "Hindsight relabelling and the DDPG losses")
+EXERCISE = Exercise("11_fetchslide", "Hindsight relabelling, the DDPG losses, DDPG+HER")
+EXERCISE.library_equivalents("11.her_future", "rlcourse.deep.her.relabel_future",
+                             "rlcourse.deep.her.her_future_indices",
+                             "rlcourse.deep.her.HERBuffer.sample")
+EXERCISE.library_equivalents("11.critic_loss", "rlcourse.deep.her.critic_loss",
+                             "rlcourse.deep.her.critic_targets")
+EXERCISE.library_equivalents("11.actor_loss", "rlcourse.deep.her.actor_loss")
+EXERCISE.library_equivalents("11.train_her", "rlcourse.deep.her.HERAgent",
+                             "rlcourse.deep.her.HERAgent.update",
+                             "rlcourse.deep.her.relabel_future",
+                             "rlcourse.deep.her.critic_loss", "rlcourse.deep.her.actor_loss")
 
 
 # --- her_future -------------------------------------------------------------------------------
@@ -179,6 +193,16 @@ def _check_actor(actor_loss, q_pi, pi, l2, what):
     loss.backward()
     expect(q_t.grad is not None and float(q_t.grad.abs().sum()) > 0,
            f"{what}: no gradient flows through Q to the actor; do not detach q_pi")
+    want_grad = 2.0 * l2 * np.asarray(pi, float) / np.asarray(pi).size
+    got_grad = None if pi_t.grad is None else pi_t.grad.numpy()
+    if l2 != 0.0:
+        expect(got_grad is not None and float(np.abs(got_grad).sum()) > 0,
+               f"{what}: the action penalty sends no gradient to the actions; it must be a "
+               "torch expression of pi (no .item(), float() or numpy), or it cannot keep "
+               "the actions small")
+    expect(got_grad is None or np.allclose(got_grad, want_grad, rtol=1e-4, atol=1e-7),
+           f"{what}: the gradient of your loss with respect to pi is not that of "
+           "action_l2 * mean(pi ** 2) (the mean over every component)")
 
 
 @EXERCISE.check("11.actor_loss", points=1)
@@ -203,3 +227,69 @@ def other_batches_and_penalties(actor_loss):
         _check_actor(actor_loss, rng.uniform(-50, 0, (32, 1)), rng.uniform(-1, 1, (32, 4)), l2,
                      f"32 actions, action_l2 = {l2}")
 
+
+
+# --- the training loop ------------------------------------------------------------------------
+
+TRAIN_EPISODES = 100
+TEST_GOALS = 50
+REACHED = 0.4
+
+
+def _success_rate(actor, seeds):
+    import gymnasium as gym
+
+    import rlcourse.envs  # noqa: F401
+
+    torch = _torch()
+    env = gym.make("rlcourse/PointGoal-v0")
+    reached = []
+    for seed in seeds:
+        o, _ = env.reset(seed=int(seed))
+        done = False
+        while not done:
+            x = np.concatenate([o["observation"], o["desired_goal"]]).astype(np.float32)
+            with torch.no_grad():
+                a = np.asarray(actor(torch.as_tensor(x[None])).detach(), np.float32).reshape(-1)
+            o, _, terminated, truncated, info = env.step(a)
+            done = terminated or truncated
+        reached.append(info["is_success"])
+    return float(np.mean(reached))
+
+
+def _check_training(train_her, seed, test_seeds, what):
+    torch = _torch()
+    result = train_her(n_episodes=TRAIN_EPISODES, seed=seed)
+    expect(isinstance(result, (tuple, list)) and len(result) == 2,
+           f"{what}: train_her should return the pair (actor, successes), got "
+           f"{type(result).__name__}")
+    actor, successes = result
+    expect(isinstance(actor, torch.nn.Module), f"{what}: the first thing returned should be "
+           f"the actor network (an mlp), got {type(actor).__name__}")
+    try:
+        successes = np.asarray(successes, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        successes = np.zeros(0)
+    expect(len(successes) == TRAIN_EPISODES and np.all((successes == 0) | (successes == 1)),
+           f"{what}: the second thing returned should be the {TRAIN_EPISODES} training "
+           "episodes' final info['is_success'] (each 0.0 or 1.0)")
+    rate = _success_rate(actor, test_seeds)
+    expect(rate >= REACHED,
+           f"{what}: your actor reached {rate:.0%} of {len(test_seeds)} test goals (the "
+           f"training episodes' last 20: {successes[-20:].mean():.0%}); it should reach at "
+           f"least {REACHED:.0%}. Hints: relabel every episode with her_future before "
+           "storing it; targets from the target networks; the actor's loss minimised with "
+           "the actor's optimizer, the critic's with the critic's, zero_grad before each; "
+           "target networks moved 5% towards the networks after each episode's updates")
+
+
+@EXERCISE.check("11.train_her", points=3)
+def reaches_goals(train_her):
+    """100 episodes with seed 0; the actor reaches at least 40% of 50 test goals"""
+    _check_training(train_her, 0, range(90_000, 90_000 + TEST_GOALS), "seed 0")
+
+
+@EXERCISE.check("11.train_her", points=3, hidden=True)
+def reaches_goals_with_another_seed(train_her):
+    """the same with another seed and other test goals"""
+    _check_training(train_her, 4, range(95_000, 95_000 + TEST_GOALS), "seed 4")
