@@ -1,0 +1,163 @@
+"""A short prefix of each shipped result's command reproduces the result's first logged rows.
+
+This is what makes a shipped curve evidence that the current code produces it. Tabular and
+numpy code must match exactly. Torch runs are deterministic on one CPU type with one thread
+(and match exactly on the course machine); across CPU types float32 round-off may differ, so
+their continuous numbers (mean returns, losses, Q-values) are compared to a relative
+tolerance of `TORCH_REL` = 1e-4 (integers and counts exactly). A learner whose schedule
+depends on its total budget (DQN's epsilon) is given the shipped budget and stopped early.
+"""
+
+import json
+
+import gymnasium as gym
+import pytest
+import torch
+
+from rlcourse.train._runs import PACKAGE_DATA
+
+TORCH_REL = 1e-4
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def close(got, shipped):
+    return got == pytest.approx(shipped, rel=TORCH_REL)
+
+
+# --- numpy / tabular: exact ---------------------------------------------------------------
+
+@pytest.mark.parametrize("env, budget", [("robot", 2_100), ("taxi", 5_200)])
+def test_dqn_grids_q_learning_rows_reproduce_exactly(env, budget):
+    from rlcourse.train import dqn_grids
+
+    shipped = dqn_grids.load_curves()
+    for seed in (0, 1, 2):
+        # rows up to `budget` minus one episode's step limit do not see the budget's end
+        rows = dqn_grids.run_q_learning(dqn_grids.SETTINGS[env], seed, budget)
+        logged = [(r["step"], r["mean_return"]) for r in shipped
+                  if (r["env"], r["method"], r["seed"]) == (env, "q-learning", seed)]
+        assert len(rows) >= 2
+        assert [(s, round(float(m), 3)) for s, m in rows] == logged[:len(rows)]
+
+
+# --- torch --------------------------------------------------------------------------------
+
+def test_reinforce_frozenlake_first_blocks_reproduce():
+    import numpy as np
+
+    from rlcourse.deep.reinforce import REINFORCE
+    from rlcourse.train import reinforce_frozenlake as lake
+
+    shipped = json.loads((PACKAGE_DATA / "reinforce" / "frozenlake.json").read_text())
+    runs = [r for r in shipped["lr_sweep"] if (r["lr"], r["seed"]) in
+            {(0.1, 0), (0.1, 1), (1.0, 0), (1.0, 1)}]
+    assert len(runs) == 4
+    for run in runs:          # `train_run`'s training, its first 100 of 500 episodes
+        agent = REINFORCE(lake.make_env(), lr=run["lr"], seed=run["seed"], **lake.SEED_ALGORITHM)
+        agent.learn(total_episodes=2 * lake.BLOCK, progress_bar=False)
+        returns = np.array([h["return"] for h in agent.history])
+        blocks = returns.reshape(-1, lake.BLOCK).sum(axis=1).astype(int).tolist()
+        assert blocks == run["train_successes"][:2], run
+
+
+def test_reinforce_cartpole_variants_first_episodes_reproduce():
+    from rlcourse.bench.reinforce_cartpole import ENV_ID
+    from rlcourse.deep.reinforce import REINFORCE
+    from rlcourse.train.reinforce_cartpole_variants import VARIANTS
+
+    shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_variants.json").read_text())
+    assert set(shipped["variants"]) == set(VARIANTS)
+    for name, config in VARIANTS.items():
+        agent = REINFORCE(ENV_ID, seed=0, **config)
+        agent.learn(total_episodes=10, progress_bar=False)          # two updates
+        assert [h["return"] for h in agent.history] == \
+            shipped["variants"][name]["returns"]["0"][:10], name
+
+
+def test_bench_reinforce_cartpole_first_evaluations_reproduce():
+    from rlcourse.bench import reinforce_cartpole
+
+    shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_curves.json").read_text())
+    for seed in ("0", "1"):
+        curve = reinforce_cartpole.train_one(int(seed), episodes=20)["curve"]
+        logged = shipped["runs"][seed]["curve"][:2]
+        assert [(p["episode"], p["timesteps"]) for p in curve] == \
+            [(p["episode"], p["timesteps"]) for p in logged]
+        assert close([p["mean"] for p in curve], [p["mean"] for p in logged])
+
+
+def test_reinforce_soccer_first_evaluations_reproduce():
+    from rlcourse.train import reinforce_soccer
+
+    shipped = json.loads((PACKAGE_DATA / "reinforce" / "soccer.json").read_text())
+    _, _, log = reinforce_soccer.train_independent(
+        250, 0, shipped["eval_every"], shipped["eval_episodes"], against_random=True)
+    assert log == shipped["vs_random"]["0"][:2]      # rates of 200 games: k / 200 exactly
+
+
+def _cartpole_prefix(algo, variant, seed, evaluations, budget):
+    from rlcourse.train import cartpole
+
+    logger = cartpole.CurveLogger(algo, variant, seed, 2_000, 20)
+    model = cartpole._model(algo, variant, seed)
+
+    def stop_early(model):
+        logger(model)
+        return len(logger.rows) < evaluations
+
+    cartpole._learn(model, algo, budget, stop_early)
+    return logger
+
+
+@pytest.mark.parametrize("algo, variant, evaluations", [
+    ("dqn", "full", 2), ("dqn", "no-target", 1), ("a2c", "full", 1), ("reinforce", "full", 1),
+    ("one-step-ac", "full", 1)])
+def test_cartpole_curves_first_evaluations_reproduce(algo, variant, evaluations):
+    from rlcourse.train import cartpole
+
+    budget = cartpole.DEFAULT_STEPS[algo] if algo == "dqn" else 100_000   # as shipped
+    logger = _cartpole_prefix(algo, variant, 0, evaluations, budget)
+    logged = [r for r in cartpole.load_curves()
+              if (r["algo"], r["variant"], r["seed"]) == (algo, variant, 0)][:evaluations]
+    assert [r["step"] for r in logger.rows] == [r["step"] for r in logged]
+    assert close([r["mean_return"] for r in logger.rows], [r["mean_return"] for r in logged])
+    if algo == "dqn":
+        shipped = [d for d in cartpole.load_diagnostics()
+                   if (d["variant"], d["seed"]) == (variant, 0)][:evaluations]
+        for got, row in zip(logger.diagnostics, shipped):
+            assert got["step"] == row["step"]
+            for key in ("mean_return", "q_start", "push_left"):
+                assert close(got[key], row[key]), key
+            for key in ("loss", "q_batch"):
+                assert (got[key] == "" and row[key] is None) or close(got[key], row[key]), key
+
+
+def test_moving_obstacles_first_evaluation_reproduces():
+    from rlcourse.deep.actor_critic import A2C
+    from rlcourse.train import moving_obstacles
+
+    envs = [gym.make(moving_obstacles.ENV_ID) for _ in range(200)]
+    rows = []
+
+    def first_evaluation(model):
+        if model.num_timesteps < 10_000:
+            return True
+        returns, success, collision = moving_obstacles.evaluate_outcomes(
+            lambda obs: model.predict(obs, deterministic=True)[0], envs)
+        rows.append({"seed": 0, "step": model.num_timesteps, "mean_return": float(returns.mean()),
+                     "success": float(success.mean()), "collision": float(collision.mean())})
+        return False
+
+    A2C(moving_obstacles.ENV_ID, seed=0).learn(200_000, callback=first_evaluation,
+                                               progress_bar=False)
+    shipped = moving_obstacles.load_curves()[0]
+    assert rows[0]["step"] == shipped["step"]
+    for key in ("mean_return", "success", "collision"):          # k / 200 exactly
+        assert round(rows[0][key], 4) == shipped[key], key
