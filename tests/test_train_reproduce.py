@@ -161,3 +161,18 @@ def test_moving_obstacles_first_evaluation_reproduces():
     assert rows[0]["step"] == shipped["step"]
     for key in ("mean_return", "success", "collision"):          # k / 200 exactly
         assert round(rows[0][key], 4) == shipped[key], key
+
+
+# --- whole short runs (no prefix to take): exact ------------------------------------------
+
+# (the 8x8 tables and sarsa-schedules' runs reproduce too, but take 6-8 s of CPU each, over
+# 20 s on a loaded machine: the 4x4 tables stand for the command)
+@pytest.mark.parametrize("method, size", [("q_learning", "4x4"), ("sarsa", "4x4")])
+def test_bench_frozenlake_tables_reproduce_exactly_with_seed_0(method, size):
+    import numpy as np
+
+    from rlcourse.bench import frozenlake
+
+    tables = np.load(PACKAGE_DATA / "frozenlake" / "frozenlake_tables.npz")
+    result, _ = frozenlake.train(method, size, seed=0)
+    assert np.array_equal(result.Q, tables[f"{method}_{size}"])
