@@ -176,3 +176,30 @@ def test_bench_frozenlake_tables_reproduce_exactly_with_seed_0(method, size):
     tables = np.load(PACKAGE_DATA / "frozenlake" / "frozenlake_tables.npz")
     result, _ = frozenlake.train(method, size, seed=0)
     assert np.array_equal(result.Q, tables[f"{method}_{size}"])
+
+
+@pytest.mark.parametrize("env", ["robot", "taxi"])
+def test_dqn_grids_dqn_first_evaluations_reproduce(env):
+    import numpy as np
+
+    from rlcourse.deep.dqn import DQN
+    from rlcourse.tabular import ToyTextModel
+    from rlcourse.train import dqn_grids
+
+    settings = dqn_grids.SETTINGS[env]
+    model = ToyTextModel(gym.make(settings["id"]))
+    states, rows = np.arange(model.n_states), []
+
+    def first_two(dqn):                       # `run_dqn`'s callback, stopped after two
+        if dqn.num_timesteps % settings["every"] == 0:
+            policy = dqn.q_values(states).argmax(axis=1)
+            rows.append((dqn.num_timesteps,
+                         round(float(dqn_grids.greedy_score(model, policy, settings)), 3)))
+        return len(rows) < 2
+
+    DQN(gym.make(settings["id"]), seed=0, gamma=settings["gamma"], **settings["dqn"]).learn(
+        settings["steps"], callback=first_two, progress_bar=False)
+    logged = [(r["step"], r["mean_return"]) for r in dqn_grids.load_curves()
+              if (r["env"], r["method"], r["seed"]) == (env, "dqn", 0)][:2]
+    assert [s for s, _ in rows] == [s for s, _ in logged]
+    assert close([m for _, m in rows], [m for _, m in logged])
