@@ -84,7 +84,13 @@ def _buffer(capacity, obs_size, rng):
 
 def _check_sample(sample_batch, capacity, size, batch_size, what):
     buffer = _buffer(capacity, 4, np.random.default_rng(capacity))
-    batch = sample_batch(buffer, size, batch_size, np.random.default_rng(1))
+    rng = np.random.default_rng(1)
+    before = rng.bit_generator.state["state"]["state"]
+    batch = sample_batch(buffer, size, batch_size, rng)
+    expect(size == 1 or rng.bit_generator.state["state"]["state"] != before,
+           f"{what}: the generator `rng` you were given was not used; draw the indices with "
+           "rng.integers (not np.random, not a generator of your own), so that a seed "
+           "fixes the batch")
     expect(isinstance(batch, dict), f"{what}: return a dict with the same keys as the "
            f"buffer, got {type(batch).__name__}")
     expect(set(batch) == set(buffer), f"{what}: the batch needs the keys {sorted(buffer)}, "
