@@ -216,7 +216,12 @@ def test_bench_reinforce_cartpole_writes_its_log_atomically(tmp_path, monkeypatc
     assert main(argv) == 0
     written = json.loads(log.read_text())
     assert sorted(written["runs"]) == ["0", "1"]
-    assert [p.name for p in tmp_path.iterdir()] == ["curves.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curves.json",
+                                                          "curves.json" + _runs.SUFFIX]
+    entry = _runs.read_provenance(log)["runs"][0]
+    assert entry["command"] == ("rlcourse bench reinforce-cartpole --seeds 0 1 --episodes 10 "
+                                f"--eval-every 10 --eval-episodes 2 --log {log}")
+    assert entry["seeds"] == [0, 1] and set(_runs.FIELDS) <= set(entry)
 
 
 def test_a_killed_training_process_leaves_the_destination_untouched(tmp_path):

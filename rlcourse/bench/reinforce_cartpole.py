@@ -15,12 +15,16 @@ The last line (with --json) is one object keyed by seed (as a string), each hold
 first evaluation at or above the threshold; null if never), ``final_eval`` (the mean of the
 evaluation after the last training episode) and ``seconds``. ``--log FILE`` also writes every
 evaluation (seed, episode, timesteps, mean and std of the 20 returns) as JSON, which is how
-``rlcourse/data/reinforce/cartpole_curves.json`` was made.
+``rlcourse/data/reinforce/cartpole_curves.json`` was made. The log is written atomically at
+the end (a reader sees the old file or the whole new one), with its provenance beside it as
+``FILE.provenance.json`` (`rlcourse.train._runs`).
 """
 
 import json
+import shlex
 import sys
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 import torch
@@ -91,6 +95,7 @@ def run(args):
     if args.episodes < 1 or args.eval_every < 1 or args.eval_episodes < 1:
         raise UsageError("--episodes, --eval-every and --eval-episodes must be positive")
     torch.set_num_threads(1)
+    started, wall, cpu = datetime.now(timezone.utc), time.perf_counter(), time.process_time()
     result, log = {}, {"config": {**BEST, "hidden_sizes": list(BEST["hidden_sizes"])},
                        "threshold": THRESHOLD, "eval_episodes": args.eval_episodes,
                        "eval_every": args.eval_every, "runs": {}}
@@ -102,7 +107,12 @@ def run(args):
                                   "train_returns": one.pop("train_returns")}
         result[str(seed)] = one
     if args.log:      # atomically: a reader sees the old log or the whole new one
-        from rlcourse.train._runs import write_atomic
+        from rlcourse.train._runs import write_with_provenance
 
-        write_atomic(Path(args.log), json.dumps(log, separators=(",", ":")))
+        command = shlex.join(["rlcourse", "bench", NAME, "--seeds", *map(str, args.seeds),
+                              "--episodes", str(args.episodes), "--eval-every",
+                              str(args.eval_every), "--eval-episodes", str(args.eval_episodes),
+                              "--log", args.log])
+        write_with_provenance(Path(args.log), json.dumps(log, separators=(",", ":")), command,
+                              args.seeds, started, wall, cpu)
     return result

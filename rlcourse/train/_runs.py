@@ -121,6 +121,24 @@ def _temporary(path):
     return Path(name)
 
 
+def write_with_provenance(path, data, command, seeds, started, wall_start, cpu_start):
+    """Write `data` to `path` and its provenance sidecar (one run: `command`, `seeds`, the
+    `started` datetime, the wall and CPU time since `wall_start` / `cpu_start`, taken with
+    `time.perf_counter` / `time.process_time`), each atomically. For the commands outside
+    this package that write a shipped file (``rlcourse bench reinforce-cartpole --log``)."""
+    path = Path(path)
+    commit, changed = git_commit()
+    entry = {"command": command, "commit": commit, "uncommitted_changes": changed,
+             "packages": package_versions(), "seeds": [int(s) for s in seeds],
+             "date": started.isoformat(timespec="seconds"),
+             "wall_seconds": round(time.perf_counter() - wall_start, 2),
+             "cpu_seconds": round(time.process_time() - cpu_start, 2)}
+    write_atomic(path, data)
+    write_atomic(Path(str(path) + SUFFIX),
+                 json.dumps({"file": path.name, "runs": [entry]}, indent=1) + "\n")
+    return entry
+
+
 def read_provenance(path):
     """The provenance sidecar of the file at `path` (a dict with "file" and "runs")."""
     sidecar = Path(str(path) + SUFFIX)
