@@ -14,7 +14,7 @@ for _name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
 os.environ.setdefault("PYDEVD_DISABLE_FILE_VALIDATION", "1")
 
-collect_ignore = ["exercises", "tools", "build"]
+collect_ignore = ["exercises", "tools", "build", "my-work"]
 
 
 @pytest.hookimpl(optionalhook=True)
