@@ -96,12 +96,37 @@ def lab(course, tmp_path):
 
 
 def wait_until_run(page, timeout_ms):
-    """Wait until every code cell of the current notebook has run (no [*], no [ ])."""
-    page.wait_for_function("""() => {
-        const prompts = [...document.querySelectorAll(
-            '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')];
-        return prompts.length > 0 && prompts.every(p => /\\[\\d+\\]/.test(p.textContent));
-    }""", timeout=timeout_ms)
+    """Wait until every code cell of the current notebook has run (no [*], no [ ]), or a cell
+    has failed (JupyterLab then leaves the cells after it unrun): the caller's check of the
+    error outputs says which."""
+    try:
+        page.wait_for_function("""() => {
+            const prompts = [...document.querySelectorAll(
+                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')];
+            const failed = document.querySelector(
+                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"] .ansi-red-fg, '
+                + '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-RenderedText[data-mime-type="application/vnd.jupyter.error"]');
+            return failed !== null || (prompts.length > 0
+                && prompts.every(p => /\\[\\d+\\]/.test(p.textContent)));
+        }""", timeout=timeout_ms)
+    except sync_api.TimeoutError:
+        prompts = page.evaluate("""() => [...document.querySelectorAll(
+            '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')]
+            .map(p => p.textContent.trim())""")
+        raise AssertionError(f"cells not run after {timeout_ms / 1000:.0f} s; prompts: {prompts}; "
+                             f"errors: {page.evaluate(ERRORS)}") from None
+
+
+def dismiss_dialogs(page, seconds=5.0):
+    """Close any modal dialog (Escape), waiting a little for one that is still opening."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if page.locator(".jp-Dialog").count():
+            page.keyboard.press("Escape")
+        page.wait_for_timeout(250)
+    dialogs = page.locator(".jp-Dialog")
+    if dialogs.count():
+        raise AssertionError("a dialog stays open: " + dialogs.first.inner_text()[:300])
 
 
 ERRORS = """() => {
@@ -143,6 +168,8 @@ def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, t
             # saving is refused (autosave too): running a lecture never changes the checkout
             page.keyboard.press("ControlOrMeta+s")
             page.get_by_text("is read-only").first.wait_for()
+            dismiss_dialogs(page)  # a read-only save may also open a dialog, which would
+            # swallow the clicks below
 
             # the student's copy of exercise 01, through the file browser
             if not page.locator(".jp-FileBrowser").is_visible():
