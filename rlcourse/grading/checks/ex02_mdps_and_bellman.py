@@ -23,10 +23,14 @@ import numpy as np
 
 from rlcourse import dp
 from rlcourse.envs.gridworld import sutton_barto_4x4
+from rlcourse.grading.checks._common import expect_close_first, plain_number
 from rlcourse.grading.core import Exercise, expect
 from rlcourse.mdp import TabularMDP
 
 EXERCISE = Exercise("02_mdps_and_bellman", "MDPs and Bellman equations")
+
+_num = plain_number
+_close = expect_close_first
 EXERCISE.library_equivalents("02.q_from_v", "rlcourse.dp.q_from_v")
 EXERCISE.library_equivalents("02.iterative_policy_evaluation",
                              "rlcourse.dp.iterative_policy_evaluation",
@@ -62,32 +66,6 @@ def random_mdp(seed, S=7, A=3, n_terminal=2):
     pi = rng.random((S, A))
     pi /= pi.sum(axis=1, keepdims=True)
     return TabularMDP(P, R, terminal), pi
-
-
-def _num(x):
-    """A number as the student would write it: no numpy type names, no -0."""
-    x = float(x) + 0.0
-    return f"{x:.6g}" if x != 0 else "0"
-
-
-def _close(actual, expected, what, atol=1e-8, rtol=1e-6, index_name="state"):
-    """CheckFailed unless `actual` matches `expected`; names the first mismatches only."""
-    try:
-        actual = np.asarray(actual, dtype=float)
-    except (TypeError, ValueError):
-        expect(False, f"{what}: expected numbers, got something of type "
-               f"{type(actual).__name__}")
-    expected = np.asarray(expected, dtype=float)
-    expect(actual.shape == expected.shape,
-           f"{what}: expected shape {tuple(expected.shape)}, got shape {tuple(actual.shape)}")
-    bad = ~np.isclose(actual, expected, atol=atol, rtol=rtol)
-    if bad.any():
-        where = np.argwhere(bad)[:3]
-        shown = "; ".join(f"{index_name} {', '.join(str(int(i)) for i in w)}: expected "
-                          f"{_num(expected[tuple(w)])}, got {_num(actual[tuple(w)])}"
-                          for w in where)
-        more = f" (and {int(bad.sum()) - len(where)} more)" if bad.sum() > len(where) else ""
-        expect(False, f"{what}: {shown}{more}")
 
 
 def _vector(result, S, what):

@@ -26,10 +26,14 @@ import numpy as np
 from rlcourse import dp
 from rlcourse.envs import car_rental
 from rlcourse.envs.gridworld import sheet_3x3, sutton_barto_4x4
+from rlcourse.grading.checks._common import expect_close_first, plain_number
 from rlcourse.grading.core import Exercise, expect
 from rlcourse.mdp import TabularMDP
 
 EXERCISE = Exercise("03_dynamic_programming", "Dynamic programming")
+
+_num = plain_number
+_close = expect_close_first
 EXERCISE.library_equivalents("03.bellman_optimality_backup", "rlcourse.dp.bellman_optimality_backup",
                              "rlcourse.dp.value_iteration")
 EXERCISE.library_equivalents("03.policy_improvement", "rlcourse.dp.greedy_policy",
@@ -73,34 +77,8 @@ def _jack():
     return mdp, result
 
 
-def _num(x):
-    """A number as the student would write it: no numpy type names, no -0."""
-    x = float(x) + 0.0
-    return f"{x:.6g}" if x != 0 else "0"
-
-
 def _list(values):
     return "[" + ", ".join(_num(v) for v in np.ravel(values)) + "]"
-
-
-def _close(actual, expected, what, atol=1e-8, rtol=1e-6, index_name="state"):
-    """CheckFailed unless `actual` matches `expected`; names the first mismatches only."""
-    try:
-        actual = np.asarray(actual, dtype=float)
-    except (TypeError, ValueError):
-        expect(False, f"{what}: expected numbers, got something of type "
-               f"{type(actual).__name__}")
-    expected = np.asarray(expected, dtype=float)
-    expect(actual.shape == expected.shape,
-           f"{what}: expected shape {tuple(expected.shape)}, got shape {tuple(actual.shape)}")
-    bad = ~np.isclose(actual, expected, atol=atol, rtol=rtol)
-    if bad.any():
-        where = np.argwhere(bad)[:3]
-        shown = "; ".join(f"{index_name} {', '.join(str(int(i)) for i in w)}: expected "
-                          f"{_num(expected[tuple(w)])}, got {_num(actual[tuple(w)])}"
-                          for w in where)
-        more = f" (and {int(bad.sum()) - len(where)} more)" if bad.sum() > len(where) else ""
-        expect(False, f"{what}: {shown}{more}")
 
 
 def _vector(V, S, what):

@@ -10,9 +10,13 @@ greedy policy must last at least 195 steps on average over 10 test episodes.
 
 import numpy as np
 
+from rlcourse.grading.checks._common import greedy_cartpole_returns, rounded_number
 from rlcourse.grading.core import CheckFailed, Exercise, expect, expect_close
 
 EXERCISE = Exercise("08_reinforce", "REINFORCE with a baseline on CartPole")
+
+_number = rounded_number
+_greedy_returns = greedy_cartpole_returns
 EXERCISE.library_equivalents("08.returns_to_go", "rlcourse.deep.reinforce.returns_to_go",
                              "rlcourse.deep.reinforce.episode_weights")
 EXERCISE.library_equivalents("08.normalize_returns", "rlcourse.deep.reinforce.normalize")
@@ -105,12 +109,6 @@ def normalize_other_returns(normalize_returns):
     _check_normalize(normalize_returns, [0.0] * 6, "six returns of 0 (a FrozenLake failure)")
 
 
-def _number(x):
-    """A plain number for a message: 4 decimals, no -0."""
-    x = round(float(x), 4)
-    return f"{x + 0.0:g}" if x != 0 else "0"
-
-
 def _check_loss(reinforce_loss, log_probs, weights, what, weights_need_grad=False):
     import torch
 
@@ -175,27 +173,6 @@ def loss_of_other_episodes(reinforce_loss):
 TRAIN_EPISODES = 300
 TEST_EPISODES = 10
 BALANCED = 195.0
-
-
-def _greedy_returns(policy, seeds):
-    """Returns of the policy's most probable actions on CartPole-v1 from each reset seed."""
-    import gymnasium as gym
-    import torch
-
-    env = gym.make("CartPole-v1")
-    out = []
-    for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        total, done = 0.0, False
-        while not done:
-            with torch.no_grad():
-                logits = policy(torch.as_tensor(np.asarray(obs, np.float32)[None]))
-            action = int(np.asarray(logits.detach(), dtype=float).reshape(-1).argmax())
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += reward
-            done = terminated or truncated
-        out.append(total)
-    return np.array(out)
 
 
 def _check_training(train_reinforce, seed, test_seeds, what):

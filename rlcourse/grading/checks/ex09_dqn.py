@@ -13,9 +13,12 @@ termination), and q_net must act optimally with max_a Q within 0.5 of v*.
 
 import numpy as np
 
+from rlcourse.grading.checks._common import rounded_number
 from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("09_dqn", "DQN: targets, replay, the loss and the training loop")
+
+_number = rounded_number
 EXERCISE.library_equivalents("09.dqn_targets", "rlcourse.deep.dqn.dqn_targets")
 EXERCISE.library_equivalents("09.sample_batch", "rlcourse.deep.dqn.ReplayBuffer.sample")
 EXERCISE.library_equivalents("09.dqn_loss", "rlcourse.deep.dqn.dqn_targets",
@@ -141,12 +144,6 @@ def other_buffers(sample_batch):
 
 
 # --- dqn_loss ---------------------------------------------------------------------------------
-
-def _number(x):
-    """A plain number for a message: 4 decimals, no -0."""
-    x = round(float(x), 4)
-    return f"{x + 0.0:g}" if x != 0 else "0"
-
 
 def _loss_inputs(seed, n, features, actions, terminal_share=0.3):
     import torch

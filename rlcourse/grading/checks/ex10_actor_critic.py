@@ -13,9 +13,12 @@ policy must last at least 100 steps on average over 10 test episodes.
 import numpy as np
 import torch
 
+from rlcourse.grading.checks._common import greedy_cartpole_returns
 from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("10_actor_critic", "Advantage actor-critic on CartPole")
+
+_greedy_returns = greedy_cartpole_returns
 EXERCISE.library_equivalents("10.n_step_advantages", "rlcourse.deep.actor_critic.advantages",
                              "rlcourse.deep.actor_critic.n_step_returns")
 EXERCISE.library_equivalents("10.actor_critic_losses",
@@ -162,26 +165,6 @@ def other_batches(actor_critic_losses):
 TRAIN_STEPS = 25_000
 TEST_EPISODES = 10
 LEARNED = 100.0
-
-
-def _greedy_returns(actor, seeds):
-    """Returns of the actor's most probable actions on CartPole-v1 from each reset seed."""
-    import gymnasium as gym
-
-    env = gym.make("CartPole-v1")
-    out = []
-    for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        total, done = 0.0, False
-        while not done:
-            with torch.no_grad():
-                logits = actor(torch.as_tensor(np.asarray(obs, np.float32)[None]))
-            action = int(np.asarray(logits.detach(), dtype=float).reshape(-1).argmax())
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += reward
-            done = terminated or truncated
-        out.append(total)
-    return np.array(out)
 
 
 def _check_training(train_a2c, seed, test_seeds, what):

@@ -1,0 +1,59 @@
+"""Helpers that several exercises' checks share: numbers and arrays in the student's terms,
+and the greedy CartPole evaluation that exercises 08 and 10 score a trained policy by."""
+
+import numpy as np
+
+from rlcourse.grading.core import expect
+
+
+def plain_number(x):
+    """A number as the student would write it: no numpy type names, no -0."""
+    x = float(x) + 0.0
+    return f"{x:.6g}" if x != 0 else "0"
+
+
+def rounded_number(x):
+    """A plain number for a message: 4 decimals, no -0."""
+    x = round(float(x), 4)
+    return f"{x + 0.0:g}" if x != 0 else "0"
+
+
+def expect_close_first(actual, expected, what, atol=1e-8, rtol=1e-6, index_name="state"):
+    """CheckFailed unless `actual` matches `expected`; names the first mismatches only."""
+    try:
+        actual = np.asarray(actual, dtype=float)
+    except (TypeError, ValueError):
+        expect(False, f"{what}: expected numbers, got something of type "
+               f"{type(actual).__name__}")
+    expected = np.asarray(expected, dtype=float)
+    expect(actual.shape == expected.shape,
+           f"{what}: expected shape {tuple(expected.shape)}, got shape {tuple(actual.shape)}")
+    bad = ~np.isclose(actual, expected, atol=atol, rtol=rtol)
+    if bad.any():
+        where = np.argwhere(bad)[:3]
+        shown = "; ".join(f"{index_name} {', '.join(str(int(i)) for i in w)}: expected "
+                          f"{plain_number(expected[tuple(w)])}, got "
+                          f"{plain_number(actual[tuple(w)])}" for w in where)
+        more = f" (and {int(bad.sum()) - len(where)} more)" if bad.sum() > len(where) else ""
+        expect(False, f"{what}: {shown}{more}")
+
+
+def greedy_cartpole_returns(policy, seeds):
+    """Returns of the policy's most probable actions on CartPole-v1 from each reset seed."""
+    import gymnasium as gym
+    import torch
+
+    env = gym.make("CartPole-v1")
+    out = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        total, done = 0.0, False
+        while not done:
+            with torch.no_grad():
+                logits = policy(torch.as_tensor(np.asarray(obs, np.float32)[None]))
+            action = int(np.asarray(logits.detach(), dtype=float).reshape(-1).argmax())
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        out.append(total)
+    return np.array(out)
