@@ -14,8 +14,10 @@ Replay", and the hyperparameters of OpenAI baselines' ``her`` (one worker):
 * critic loss ``(Q(s, g, a) - y)^2`` with ``y = r + gamma * Q'(s', g, pi'(s', g))`` clipped
   to ``[-1 / (1 - gamma), 0]`` (the range of returns of a -1/0 reward); actor loss
   ``-Q(s, g, pi(s, g)) + lambda * |pi(s, g)|^2`` (action L2 penalty lambda = 1);
-* target networks by Polyak averaging ``theta' <- tau theta' + (1 - tau) theta`` (tau = 0.95)
-  once per cycle of 40 updates;
+* target networks by Polyak averaging ``theta' <- polyak theta' + (1 - polyak) theta``
+  (polyak = 0.95, the baselines' name and value) once per cycle of 40 updates; in the
+  convention of DQN here and of Stable-Baselines3, ``tau`` is the weight of the online
+  network, ``tau = 1 - polyak = 0.05``;
 * TD3 (Fujimoto et al. 2018) as an option: twin critics and the smaller target, target-policy
   smoothing noise, and a delayed actor update.
 
@@ -393,10 +395,10 @@ class HERAgent:
     @torch.no_grad()
     def update_targets(self):
         """Polyak averaging ``theta' <- polyak * theta' + (1 - polyak) * theta``."""
-        tau = self.config.polyak
+        polyak = self.config.polyak
         for net, target in self._pairs():
             for p, p_target in zip(net.parameters(), target.parameters()):
-                p_target.mul_(tau).add_(p, alpha=1.0 - tau)
+                p_target.mul_(polyak).add_(p, alpha=1.0 - polyak)
 
     def cycle(self, episodes, rng):
         """One cycle of DDPG+HER on newly collected `episodes` (lines 5-12 of unit 11's box):
