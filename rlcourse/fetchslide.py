@@ -324,14 +324,46 @@ def _policy_from_checkpoint(state):
             "train_seconds": state["train_seconds"]}
 
 
+def run_episodes(act_flat, seeds, envs, steps=EPISODE_STEPS):
+    """Deterministic episodes from ``reset(seed=s)`` for each of `seeds`, `len(envs)` at a time.
+
+    The environments run in lockstep, so that `act_flat` (a batch of 28 flat inputs (n, 28)
+    -> actions (n, 4)) runs once per step for all of them. Each episode runs `steps` steps
+    (the standard episode: 50). Returns a dictionary of arrays: ``seeds``, ``success``
+    (0/1 at the last step), ``final_distance`` (puck to goal, m), ``reached`` (whether the
+    puck was within 5 cm of the goal at any step), and the positions ``start`` (puck after
+    reset), ``final`` (puck at the end) and ``goal``, each (episodes, 3).
+    """
+    seeds = np.asarray(seeds)
+    n = len(seeds)
+    success, distance, reached = np.zeros(n), np.zeros(n), np.zeros(n)
+    start_pos, final_pos, goal_pos = (np.zeros((n, 3)) for _ in range(3))
+    for first in range(0, n, len(envs)):
+        chunk = seeds[first:first + len(envs)]
+        rows = slice(first, first + len(chunk))
+        current = [env.reset(seed=int(s))[0] for env, s in zip(envs, chunk)]
+        start_pos[rows] = [o["achieved_goal"] for o in current]
+        infos = [None] * len(chunk)
+        for _ in range(int(steps)):
+            actions = np.asarray(act_flat(np.stack([flatten_obs(o) for o in current])),
+                                 np.float32)
+            for i in range(len(chunk)):
+                current[i], _, _, _, infos[i] = envs[i].step(actions[i])
+                reached[first + i] = max(reached[first + i], float(infos[i]["is_success"]))
+        success[rows] = [float(info["is_success"]) for info in infos]
+        distance[rows] = [float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"]))
+                          for o in current]
+        final_pos[rows] = [o["achieved_goal"] for o in current]
+        goal_pos[rows] = [o["desired_goal"] for o in current]
+    return {"seeds": seeds, "success": success, "final_distance": distance,
+            "reached": reached, "start": start_pos, "final": final_pos, "goal": goal_pos}
+
+
 def evaluate_policy(policy, episodes=100, seed_start=0, n_envs=10):
     """Run `policy` deterministically on episodes seeded ``seed_start .. seed_start + n - 1``.
 
-    Runs `n_envs` environments in lockstep so that the actor sees a batch per step (a
-    vectorised evaluation: the actor runs once per step for all of them). Returns a
-    dictionary of arrays: ``seeds``, ``success`` (0/1 at the last step), ``final_distance``
-    (puck to goal, m), and the positions ``start`` (puck after reset), ``final`` (puck at
-    the end) and ``goal``, each (episodes, 3), for looking at failures.
+    `policy` is a `Policy` (or any callable on one observation dictionary). Runs `n_envs`
+    environments in lockstep (`run_episodes`) and returns its dictionary of arrays.
     """
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
@@ -342,23 +374,8 @@ def evaluate_policy(policy, episodes=100, seed_start=0, n_envs=10):
                                                 "desired_goal": row[OBS_SIZE:]}))
                              for row in x])
     envs = [make_env().unwrapped for _ in range(min(n_envs, episodes))]
-    seeds = np.arange(seed_start, seed_start + episodes)
-    success, distance = np.zeros(episodes), np.zeros(episodes)
-    start_pos, final_pos, goal_pos = (np.zeros((episodes, 3)) for _ in range(3))
-    for start in range(0, episodes, len(envs)):
-        chunk = seeds[start:start + len(envs)]
-        current = [env.reset(seed=int(s))[0] for env, s in zip(envs, chunk)]
-        start_pos[start:start + len(chunk)] = [o["achieved_goal"] for o in current]
-        infos = [None] * len(chunk)
-        for _ in range(EPISODE_STEPS):
-            actions = np.asarray(act(np.stack([flatten_obs(o) for o in current])), np.float32)
-            for i in range(len(chunk)):
-                current[i], _, _, _, infos[i] = envs[i].step(actions[i])
-        for i, (o, info) in enumerate(zip(current, infos)):
-            success[start + i] = float(info["is_success"])
-            distance[start + i] = float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"]))
-            final_pos[start + i], goal_pos[start + i] = o["achieved_goal"], o["desired_goal"]
-    for env in envs:
-        env.close()
-    return {"seeds": seeds, "success": success, "final_distance": distance,
-            "start": start_pos, "final": final_pos, "goal": goal_pos}
+    try:
+        return run_episodes(act, np.arange(seed_start, seed_start + episodes), envs)
+    finally:
+        for env in envs:
+            env.close()

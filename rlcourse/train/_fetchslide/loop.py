@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from rlcourse.errors import UsageError
-from rlcourse.fetchslide import EPISODE_STEPS
+from rlcourse.fetchslide import EPISODE_STEPS, run_episodes
 from rlcourse.train._fetchslide import options as opts
 from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, HER_EVAL_FIELDS,
                                                 ITERATION_CSV, ITERATION_FIELDS, versions,
@@ -54,35 +54,11 @@ class Stop:
             signal.signal(signal.SIGTERM, self.previous)
 
 
-def evaluate(policy_fn, seeds, envs=None, steps=None):
-    """Deterministic episodes from ``reset(seed=s)``, `len(envs)` at a time (lockstep).
-
-    `policy_fn` maps a batch of 28 flat inputs (n, 28) to actions (n, 4). Each episode runs
-    `steps` steps (default 50, the standard episode). Returns the per-episode success (0/1
-    at the last step), the final puck-goal distance (m) and whether the puck was within
-    5 cm of the goal at any step.
-    """
-    from rlcourse.fetchslide import flatten_obs, make_env
-
-    envs = envs or [make_env().unwrapped for _ in range(10)]
-    horizon = EPISODE_STEPS if steps is None else int(steps)
-    successes, distances, reached = [], [], []
-    for start in range(0, len(seeds), len(envs)):
-        chunk = seeds[start:start + len(envs)]
-        current = [env.reset(seed=int(s))[0] for env, s in zip(envs, chunk)]
-        infos = [None] * len(chunk)
-        ever = np.zeros(len(chunk), bool)
-        for _ in range(horizon):
-            x = np.stack([flatten_obs(o) for o in current])
-            actions = np.asarray(policy_fn(x), dtype=np.float32)
-            for i in range(len(chunk)):
-                current[i], _, _, _, infos[i] = envs[i].step(actions[i])
-                ever[i] |= bool(infos[i]["is_success"])
-        for o, info in zip(current, infos):
-            successes.append(float(info["is_success"]))
-            distances.append(float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"])))
-        reached += ever.tolist()
-    return np.array(successes), np.array(distances), np.array(reached, float)
+def evaluate(policy_fn, seeds, envs, steps=EPISODE_STEPS):
+    """Success (0/1 at the last step), final puck-goal distance (m) and whether the goal was
+    reached at any step, per episode: `rlcourse.fetchslide.run_episodes`."""
+    result = run_episodes(policy_fn, seeds, envs, steps)
+    return result["success"], result["final_distance"], result["reached"]
 
 
 def time_left(steps, target, seconds_this_session, steps_this_session, train_seconds, limit):
