@@ -1,0 +1,204 @@
+"""Bad input gets a clear error before any work is done, and nothing it touches is lost.
+
+Each row: a call that must be refused, the exception type it must raise, and the words the
+one-line message must contain (the argument's name, the value, the allowed range or fix).
+"""
+
+import os
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rlcourse import validate
+from rlcourse.errors import InvalidType, InvalidValue, UsageError
+
+NAN, INF = float("nan"), float("inf")
+
+
+def refused(call, kind, *words):
+    """Run `call`; it must raise `kind` with a one-line message holding every word."""
+    with pytest.raises(kind) as caught:
+        call()
+    message = str(caught.value)
+    assert "\n" not in message, message
+    for word in words:
+        assert word in message, f"{word!r} missing from {message!r}"
+    return message
+
+
+# --- rlcourse.validate: numbers ----------------------------------------------------------
+
+NUMBER_CASES = [
+    # (check, args, exception, words in the message)
+    (validate.probability, ("epsilon", -0.1), ValueError, ["epsilon", "-0.1", "[0, 1]"]),
+    (validate.probability, ("epsilon", 1.5), ValueError, ["epsilon", "1.5", "[0, 1]"]),
+    (validate.probability, ("epsilon", NAN), ValueError, ["epsilon", "nan"]),
+    (validate.probability, ("epsilon", "0.1"), TypeError, ["epsilon", "'0.1'", "str"]),
+    (validate.probability, ("epsilon", None), TypeError, ["epsilon", "None"]),
+    (validate.probability, ("epsilon", True), TypeError, ["epsilon", "True", "bool"]),
+    (validate.step_size, ("alpha", 0), ValueError, ["alpha", "0", "(0, 1]"]),
+    (validate.step_size, ("alpha", -1), ValueError, ["alpha", "-1", "(0, 1]"]),
+    (validate.step_size, ("alpha", 1.5), ValueError, ["alpha", "1.5", "(0, 1]"]),
+    (validate.step_size, ("alpha", NAN), ValueError, ["alpha", "nan", "(0, 1]"]),
+    (validate.step_size, ("--alpha", INF), ValueError, ["--alpha", "inf"]),
+    (validate.step_size, ("alpha", 0.5j), TypeError, ["alpha"]),
+    (validate.discount, ("gamma", 2), ValueError, ["gamma", "2", "[0, 1]"]),
+    (validate.discount, ("gamma", -0.5), ValueError, ["gamma", "-0.5", "[0, 1]"]),
+    (validate.discount, ("gamma", np.float64(1.01)), ValueError, ["gamma", "1.01"]),
+    (validate.discount, ("gamma", np.array([0.9, 0.9])), TypeError, ["gamma"]),
+    (validate.finite, ("x", NAN), ValueError, ["x", "nan", "finite"]),
+    (validate.finite, ("x", -INF), ValueError, ["x", "-inf", "finite"]),
+    (validate.positive, ("theta", 0), ValueError, ["theta", "0", "(0, inf)"]),
+    (validate.positive, ("theta", -1e-9), ValueError, ["theta", "-1e-09"]),
+    (validate.positive_int, ("episodes", 0), ValueError, ["episodes", "0", ">= 1"]),
+    (validate.positive_int, ("episodes", -3), ValueError, ["episodes", "-3", ">= 1"]),
+    (validate.positive_int, ("episodes", 1.5), TypeError, ["episodes", "1.5", "whole number"]),
+    (validate.positive_int, ("episodes", 2.0), TypeError, ["episodes", "2.0"]),
+    (validate.positive_int, ("episodes", True), TypeError, ["episodes", "True", "bool"]),
+    (validate.positive_int, ("episodes", "10"), TypeError, ["episodes", "'10'"]),
+    (validate.nonnegative_int, ("n", -1), ValueError, ["n", "-1", ">= 0"]),
+    (validate.nonnegative_int, ("n", np.float32(1)), TypeError, ["n", "1.0"]),
+    (validate.nonnegative_int, ("n", np.bool_(False)), TypeError, ["n", "False"]),
+    (validate.seed, ("--seed", -1), ValueError, ["--seed", "-1", "4294967295"]),
+    (validate.seed, ("--seed", 99999999999999999999), ValueError,
+     ["--seed", "99999999999999999999", "2**32 - 1"]),
+    (validate.seed, ("seed", 2**32), ValueError, ["seed", str(2**32)]),
+    (validate.seed, ("seed", 0.5), TypeError, ["seed", "0.5"]),
+    (validate.index, ("arm", -1, 3), ValueError, ["arm", "-1", "0 .. 2", "negative"]),
+    (validate.index, ("arm", 3, 3), ValueError, ["arm", "3", "0 .. 2"]),
+    (validate.index, ("arm", 1.0, 3), TypeError, ["arm", "1.0"]),
+    (validate.index, ("arm", 0, 0), ValueError, ["arm", "no items"]),
+    (validate.choice, ("MUJOCO_GL", "nonsense", ["egl", "osmesa", "glfw"]), ValueError,
+     ["MUJOCO_GL", "'nonsense'", "'egl'", "'osmesa'", "'glfw'"]),
+]
+
+
+@pytest.mark.parametrize("check, args, kind, words", NUMBER_CASES,
+                         ids=[f"{c.__name__}{a!r}" for c, a, _, _ in NUMBER_CASES])
+def test_number_checks_refuse(check, args, kind, words):
+    refused(lambda: check(*args), kind, *words)
+
+
+def test_errors_are_both_library_and_usage_errors():
+    """The library's callers catch ValueError/TypeError; the command line prints UsageError."""
+    assert issubclass(InvalidValue, ValueError) and issubclass(InvalidValue, UsageError)
+    assert issubclass(InvalidType, TypeError) and issubclass(InvalidType, UsageError)
+
+
+@pytest.mark.parametrize("check, args, expected", [
+    (validate.probability, ("p", 0), 0.0),
+    (validate.probability, ("p", 1), 1.0),
+    (validate.step_size, ("alpha", 1), 1.0),
+    (validate.step_size, ("alpha", np.float32(0.5)), 0.5),
+    (validate.step_size, ("alpha", np.array(0.25)), 0.25),
+    (validate.discount, ("gamma", 0), 0.0),
+    (validate.discount, ("gamma", 1), 1.0),
+    (validate.positive_int, ("n", np.int64(3)), 3),
+    (validate.positive_int, ("n", np.array(2)), 2),
+    (validate.nonnegative_int, ("n", 0), 0),
+    (validate.seed, ("seed", 0), 0),
+    (validate.seed, ("seed", 2**32 - 1), 2**32 - 1),
+    (validate.index, ("arm", np.int64(2), 3), 2),
+    (validate.finite, ("x", -1e300), -1e300),
+])
+def test_number_checks_accept_and_convert(check, args, expected):
+    value = check(*args)
+    assert value == expected and type(value) is type(expected)
+
+
+def test_every_accepted_seed_seeds_numpy_and_torch():
+    torch = pytest.importorskip("torch")
+    for s in (0, validate.SEED_MAX):
+        np.random.seed(validate.seed("seed", s))
+        np.random.default_rng(s)
+        torch.manual_seed(s)
+
+
+# --- rlcourse.validate: output paths ------------------------------------------------------
+
+def _is_root():
+    return hasattr(os, "geteuid") and os.geteuid() == 0
+
+
+def listing(folder):
+    return sorted(p.relative_to(folder).as_posix() for p in Path(folder).rglob("*"))
+
+
+@pytest.fixture
+def place(tmp_path):
+    (tmp_path / "afile").write_text("keep me")
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "adir" / "inside.txt").write_text("keep me too")
+    return tmp_path
+
+
+PATH_CASES = [
+    # (check, path relative to the place, words)
+    (validate.output_folder, "afile", ["--out", "afile", "is a file, not a folder"]),
+    (validate.output_folder, "afile/sub", ["--out", "afile/sub", "is a file"]),
+    (validate.output_folder, "afile/sub/deeper", ["--out", "is a file"]),
+    (validate.output_folder, "/proc/x", ["--out", "/proc/x", "system folder"]),
+    (validate.output_folder, "/sys/x/y", ["--out", "/sys/x/y", "system folder"]),
+    (validate.output_file, "adir", ["--out", "adir", "is a folder, not a file"]),
+    (validate.output_file, "afile/x.json", ["--out", "afile/x.json", "is a file"]),
+    (validate.output_file, "/proc/x.json", ["--out", "/proc/x.json", "system folder"]),
+    (validate.output_file, "/dev/x.json", ["--out", "/dev/x.json", "system folder"]),
+    (validate.output_file, "", ["--out", "empty"]),
+]
+
+
+@pytest.mark.parametrize("check, relative, words", PATH_CASES,
+                         ids=[f"{c.__name__}({r!r})" for c, r, _ in PATH_CASES])
+def test_path_checks_refuse_and_touch_nothing(place, monkeypatch, check, relative, words):
+    monkeypatch.chdir(place)
+    before = listing(place)
+    refused(lambda: check("--out", relative), ValueError, *words)
+    assert listing(place) == before, "a refused path check left a file behind or removed one"
+    assert (place / "afile").read_text() == "keep me"
+
+
+def test_output_file_refuses_an_existing_file_when_asked(place):
+    refused(lambda: validate.output_file("--save", place / "afile", exist_ok=False),
+            ValueError, "--save", "afile", "exists")
+    assert validate.output_file("--save", place / "afile") == place / "afile"
+
+
+def test_path_checks_refuse_non_paths():
+    refused(lambda: validate.output_folder("--out", 3), TypeError, "--out", "path")
+    refused(lambda: validate.output_file("--out", b"x.json"), TypeError, "--out", "path")
+
+
+def test_path_checks_accept_and_create_nothing(place):
+    before = listing(place)
+    assert validate.output_folder("--out", place / "new" / "run") == place / "new" / "run"
+    assert validate.output_folder("--out", place / "adir") == place / "adir"
+    assert validate.output_file("--out", place / "new" / "r.json") == place / "new" / "r.json"
+    assert validate.output_file("--out", place / "adir" / "r.json") == place / "adir" / "r.json"
+    assert listing(place) == before, "an accepting path check created or removed something"
+
+
+@pytest.mark.skipif(_is_root(), reason="root writes into a read-only folder anyway")
+def test_path_checks_refuse_a_read_only_folder(place):
+    folder = place / "adir"
+    folder.chmod(stat.S_IRUSR | stat.S_IXUSR)
+    try:
+        refused(lambda: validate.output_folder("--out", folder / "run"), ValueError,
+                "--out", "cannot write")
+        refused(lambda: validate.output_file("--out", folder / "r.json"), ValueError,
+                "--out", "cannot write")
+    finally:
+        folder.chmod(stat.S_IRWXU)
+
+
+def test_path_checks_report_a_folder_that_refuses_writing(place, monkeypatch):
+    """What a read-only mount answers (as root, permission bits alone do not stop writing)."""
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Read-only file system")
+
+    monkeypatch.setattr(validate.tempfile, "mkstemp", refuse)
+    refused(lambda: validate.output_folder("--out", place / "adir" / "run"), ValueError,
+            "--out", "cannot write in", "Read-only file system")
+    refused(lambda: validate.output_file("--out", place / "r.json"), ValueError,
+            "--out", "cannot write in", "Read-only file system")
