@@ -22,7 +22,9 @@ Replay", and the hyperparameters of OpenAI baselines' ``her`` (one worker):
   smoothing noise, and a delayed actor update.
 
 Acting uses a numpy copy of the actor (`ActorWeights`), so that episodes can be collected in
-a second process while the first one trains (`Collector`); see `rlcourse.train.fetchslide`.
+a second process while the first one trains (`ProcessCollector`, ``--workers 1``; or in
+this process, `InlineCollector`, ``--workers 0``; `make_collector` picks one); see
+`rlcourse.train.fetchslide`.
 """
 
 import os

@@ -6,20 +6,19 @@ Episode End, Information, Arguments, Version History). Registration is lazy: a m
 imported only when ``gymnasium.make`` asks for its id.
 """
 
-import importlib.util
-
 from gymnasium.envs.registration import register, registry
 
-# id -> (entry point, max_episode_steps, default kwargs)
+# id -> (entry point, max_episode_steps). None: no TimeLimit wrapper; RobotCollect,
+# MovingObstacles and GridSoccer count their own `max_steps` (see their docstrings).
 ENVIRONMENTS = {
-    "rlcourse/GridWorld-v0": ("rlcourse.envs.gridworld:GridWorldEnv", None, {}),
-    "rlcourse/JacksCarRental-v0": ("rlcourse.envs.car_rental:JacksCarRentalEnv", None, {}),
-    "rlcourse/GridSoccer-v0": ("rlcourse.envs.soccer:GridSoccerEnv", None, {}),
-    "rlcourse/RobotCollect-v0": ("rlcourse.envs.robot:RobotCollectEnv", None, {}),
-    "rlcourse/MovingObstacles-v0": ("rlcourse.envs.moving_obstacles:MovingObstaclesEnv", None, {}),
-    "rlcourse/PointGoal-v0": ("rlcourse.envs.point_goal:PointGoalEnv", 20, {}),
+    "rlcourse/GridWorld-v0": ("rlcourse.envs.gridworld:GridWorldEnv", None),
+    "rlcourse/JacksCarRental-v0": ("rlcourse.envs.car_rental:JacksCarRentalEnv", None),
+    "rlcourse/GridSoccer-v0": ("rlcourse.envs.soccer:GridSoccerEnv", None),
+    "rlcourse/RobotCollect-v0": ("rlcourse.envs.robot:RobotCollectEnv", None),
+    "rlcourse/MovingObstacles-v0": ("rlcourse.envs.moving_obstacles:MovingObstaclesEnv", None),
+    "rlcourse/PointGoal-v0": ("rlcourse.envs.point_goal:PointGoalEnv", 20),
 }
 
-for _id, (_entry, _steps, _kwargs) in ENVIRONMENTS.items():
-    if _id not in registry and importlib.util.find_spec(_entry.split(":")[0]) is not None:
-        register(id=_id, entry_point=_entry, max_episode_steps=_steps, kwargs=_kwargs)
+for _id, (_entry, _steps) in ENVIRONMENTS.items():
+    if _id not in registry:  # importlib.reload(rlcourse.envs) registers nothing twice
+        register(id=_id, entry_point=_entry, max_episode_steps=_steps)
