@@ -142,6 +142,17 @@ def test_there_are_notebooks_to_check():
     assert {p.parent.name for p in NOTEBOOKS} == {"notebooks", "solutions", "exercises"}
 
 
+# --- the package's own map of its modules -------------------------------------------------
+
+def test_the_plotting_docstring_lists_exactly_the_plotting_modules():
+    import rlcourse.plotting as plotting
+
+    listed = set(re.findall(r"^    (\w+)\.py  ", plotting.__doc__, re.M))
+    present = {p.stem for p in Path(plotting.__file__).parent.glob("*.py")} - {"__init__"}
+    assert listed == present, (f"rlcourse/plotting/__init__.py's docstring lists {sorted(listed)}, "
+                               f"the folder holds {sorted(present)}")
+
+
 # --- tools/setup.py, the README's first command ----------------------------------------------
 
 @pytest.fixture

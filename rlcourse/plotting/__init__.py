@@ -1,13 +1,20 @@
-"""Figures for the course. One module per kind of picture:
+"""Figures for the course, one module per kind of picture:
 
-    grids.py     values, policies (arrows) and Q-values drawn on a grid map
-    curves.py    learning curves: mean over runs with a band for their spread
+    grids.py     values and policies on a grid map, as in S&B's figures (units 02-03):
+                 `plot_values`, `plot_policy`, `plot_jack_policy`, `plot_value_surface`
+    tabular.py   tabular control on FrozenLake and CliffWalking maps (units 05-06): the map,
+                 greedy-policy arrows, Q-value heatmaps, paths; each takes the environment's
+                 action names, since the numberings differ
+    curves.py    learning curves: the mean over runs with a band for their spread
     colors.py    the course palette: one colour per method (`method_color("Q-learning")`),
                  shades for settings of one method, `REFERENCE` lines, `legend_outside`
+    checks.py    the figure rules, checked on the matplotlib objects: `check_figures()` (in
+                 every lecture's first code cell) and `figure_problems(fig)`, both exported here
 
 Every figure has labelled axes (with units), a title, and a legend when it has more than one
-line (placed where it covers no data), and a band says what it shows. Colours come from
-colors.py, so that a method looks the same in every unit. `plt.show()` is left to the notebook.
+line (placed where it covers no data), and a band says what it shows; checks.py holds the
+rules. Colours come from colors.py, so that a method looks the same in every unit.
+`plt.show()` is left to the notebook.
 """
 
 from rlcourse.plotting.checks import check_figures, figure_problems  # noqa: E402,F401
