@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rlcourse import validate
 from rlcourse.mdp import TabularMDP
 
 __all__ = [
@@ -101,6 +102,11 @@ class FiniteHorizonResult:
     gamma: float
 
 
+#: The largest tables `finite_horizon_value_iteration` builds: 1 GiB, so a horizon such as
+#: 10**9 is refused at once instead of filling the memory and looping for hours.
+FINITE_HORIZON_BYTES = 2**30
+
+
 # --- input checks ---------------------------------------------------------------------------
 
 def _check_mdp(mdp):
@@ -110,19 +116,31 @@ def _check_mdp(mdp):
 
 
 def check_gamma(gamma) -> float:
-    """gamma as a float, or ValueError unless 0 <= gamma <= 1."""
-    try:
-        gamma = float(gamma)
-    except (TypeError, ValueError):
-        raise ValueError(f"gamma must be a number in [0, 1], got {gamma!r}") from None
-    if not 0.0 <= gamma <= 1.0 or np.isnan(gamma):
-        raise ValueError(f"gamma must be in [0, 1] (the discount rate), got {gamma}")
-    return gamma
+    """gamma as a float; `InvalidValue` (a ValueError) unless 0 <= gamma <= 1, `InvalidType`
+    (a TypeError) for a string, a bool or an array."""
+    return validate.discount("gamma", gamma, fix="gamma is the discount rate (S&B eq. 3.8), "
+                             "a number in [0, 1] such as 0.9")
 
 
 def _check_positive(name, value):
-    if value is None or value <= 0:
-        raise ValueError(f"{name} must be positive, got {value}")
+    """A finite number > 0 (nan would never stop a loop, inf would stop it at once)."""
+    return validate.positive(name, value, fix=f"{name} is a tolerance such as 1e-8")
+
+
+def _check_count(name, value):
+    return validate.positive_int(name, value)
+
+
+def _start_values(mdp, V0):
+    """V0 (default 0) as a new float array of shape (S,) with finite entries."""
+    V = np.zeros(mdp.n_states) if V0 is None else np.array(V0, dtype=float)
+    if V.shape != (mdp.n_states,):
+        raise ValueError(f"V0 must have shape ({mdp.n_states},), got {V.shape}")
+    if not np.all(np.isfinite(V)):
+        s = int(np.flatnonzero(~np.isfinite(V))[0])
+        raise ValueError(f"V0 must hold finite numbers, got {V[s]} in state "
+                         f"{mdp.state_name(s)}")
+    return V
 
 
 def policy_matrix(mdp: TabularMDP, policy) -> np.ndarray:
@@ -282,16 +300,14 @@ def iterative_policy_evaluation(mdp: TabularMDP, policy, gamma, theta=1e-10, in_
     """
     _check_mdp(mdp)
     gamma = check_gamma(gamma)
-    _check_positive("theta", theta)
-    _check_positive("max_iterations", max_iterations)
+    theta = _check_positive("theta", theta)
+    max_iterations = _check_count("max_iterations", max_iterations)
     pi = policy_matrix(mdp, pi_input := policy)
     if gamma == 1.0:
         check_terminates(mdp, pi_input)
     P_pi, r_pi = _policy_model(mdp, pi)
     live = ~mdp.terminal
-    V = np.zeros(mdp.n_states) if V0 is None else np.array(V0, dtype=float)
-    if V.shape != (mdp.n_states,):
-        raise ValueError(f"V0 must have shape ({mdp.n_states},), got {V.shape}")
+    V = _start_values(mdp, V0)
     V[~live] = 0.0
     history = [V.copy()] if keep_history else []
     deltas = []
@@ -375,15 +391,17 @@ def policy_iteration(mdp: TabularMDP, gamma, policy=None, evaluation="exact", th
     """
     _check_mdp(mdp)
     gamma = check_gamma(gamma)
-    _check_positive("max_iterations", max_iterations)
+    max_iterations = _check_count("max_iterations", max_iterations)
+    if evaluation == "iterative":
+        theta = _check_positive("theta", theta)
     if evaluation not in ("exact", "iterative"):
         raise ValueError(f"evaluation must be 'exact' or 'iterative', got {evaluation!r}")
     policy = _first_valid_policy(mdp) if policy is None else np.asarray(policy)
     if policy.shape != (mdp.n_states,):
         raise ValueError(f"policy iteration starts from a deterministic policy of shape "
                          f"({mdp.n_states},), got shape {policy.shape}")
+    policy_matrix(mdp, policy)  # checks integers, range and validity (before any cast)
     policy = policy.astype(int)
-    policy_matrix(mdp, policy)  # checks range and validity
     policy[mdp.terminal] = 0  # irrelevant there; as greedy_policy writes it
     policies, values, sweeps = [], [], []
     V = None
@@ -419,13 +437,11 @@ def value_iteration(mdp: TabularMDP, gamma, theta=1e-8, V0=None, max_iterations=
     """
     _check_mdp(mdp)
     gamma = check_gamma(gamma)
-    _check_positive("theta", theta)
-    _check_positive("max_iterations", max_iterations)
+    theta = _check_positive("theta", theta)
+    max_iterations = _check_count("max_iterations", max_iterations)
     if sweeps is not None:
-        _check_positive("sweeps", sweeps)
-    V = np.zeros(mdp.n_states) if V0 is None else np.array(V0, dtype=float)
-    if V.shape != (mdp.n_states,):
-        raise ValueError(f"V0 must have shape ({mdp.n_states},), got {V.shape}")
+        sweeps = _check_count("sweeps", sweeps)
+    V = _start_values(mdp, V0)
     V[mdp.terminal] = 0.0
     history = [V.copy()] if keep_history else []
     policies, deltas = [], []
@@ -467,10 +483,15 @@ def finite_horizon_value_iteration(mdp: TabularMDP, horizon, gamma=1.0) -> Finit
     """
     _check_mdp(mdp)
     gamma = check_gamma(gamma)
-    if not isinstance(horizon, (int, np.integer)) or horizon < 0:
-        raise ValueError(f"horizon must be a non-negative integer number of steps, "
-                         f"got {horizon!r}")
     S, A = mdp.n_states, mdp.n_actions
+    per_step = 8 * S * (A + 1) + 8 * S  # Q[t], V[t] (float64) and policy[t] (int64)
+    longest = max(1, FINITE_HORIZON_BYTES // per_step)
+    horizon = validate.integer(
+        "horizon", horizon, low=0, high=longest,
+        fix=f"the tables V, Q and policy of {S} states x {A} actions stay under "
+            f"{FINITE_HORIZON_BYTES // 2**20} MiB (dp.FINITE_HORIZON_BYTES) up to {longest} "
+            f"steps; past the steps value iteration needs to converge the first steps' "
+            f"policy no longer changes: use value_iteration for the stationary optimum")
     V = np.zeros((horizon + 1, S))
     Q = np.zeros((horizon, S, A))
     policy = np.zeros((horizon, S), dtype=int)

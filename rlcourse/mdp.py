@@ -214,6 +214,11 @@ def from_gymnasium(env_or_P, n_states=None, n_actions=None, initial=None) -> Tab
                     raise MDPError(f"P[{s}][{a}] holds {item!r}; expected (probability, "
                                    "next_state, reward, terminated)")
                 p, s2, r, done = item
+                if isinstance(s2, (bool, np.bool_)) or not isinstance(s2, (int, np.integer)) \
+                        or not 0 <= s2 < S:
+                    raise MDPError(f"P[{s}][{a}] leads to next state {s2!r}, which is not a "
+                                   f"state index 0..{S - 1} (a negative index would silently "
+                                   "count from the end)")
                 P[s, a, s2] += p
                 R[s, a] += p * r
                 valid[s, a] = True

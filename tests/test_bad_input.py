@@ -202,3 +202,155 @@ def test_path_checks_report_a_folder_that_refuses_writing(place, monkeypatch):
             "--out", "cannot write in", "Read-only file system")
     refused(lambda: validate.output_file("--out", place / "r.json"), ValueError,
             "--out", "cannot write in", "Read-only file system")
+
+
+# --- environments, MDPs and dynamic programming ------------------------------------------
+
+def _car_rental():
+    from rlcourse.envs.car_rental import JacksCarRentalEnv
+
+    env = JacksCarRentalEnv()
+    env.reset(seed=0)
+    return env
+
+
+def _soccer(**kwargs):
+    from rlcourse.envs.soccer import GridSoccerEnv
+
+    env = GridSoccerEnv(**kwargs)
+    env.reset(seed=0)
+    return env
+
+
+def _four_by_four():
+    from rlcourse.envs.gridworld import sutton_barto_4x4
+    from rlcourse.mdp import from_gymnasium
+
+    return from_gymnasium(sutton_barto_4x4())
+
+
+def _dp(name, *args, **kwargs):
+    from rlcourse import dp
+
+    return lambda: getattr(dp, name)(_four_by_four(), *args, **kwargs)
+
+
+LIBRARY_CASES = [
+    # (id, call, exception, words in the message)
+    ("car rental step(1.5)", lambda: _car_rental().step(1.5), TypeError,
+     ["action", "1.5", "-5 .. 5", "net move"]),
+    ("car rental step(True)", lambda: _car_rental().step(True), TypeError, ["action", "True"]),
+    ("car rental step(6)", lambda: _car_rental().step(6), ValueError, ["action", "6", "-5 .. 5"]),
+    ("car rental step('1')", lambda: _car_rental().step("1"), TypeError, ["action", "'1'"]),
+    ("soccer step((1.5, 0))", lambda: _soccer().step((1.5, 0)), TypeError,
+     ["team A's action", "1.5", "0 .. 5", "KICK"]),
+    ("soccer step((0, 6))", lambda: _soccer().step((0, 6)), ValueError,
+     ["team B's action", "6", "0 .. 5"]),
+    ("soccer step((True, 0))", lambda: _soccer().step((True, 0)), TypeError,
+     ["team A's action", "True"]),
+    ("soccer step([0, -1])", lambda: _soccer().step(np.array([0, -1])), ValueError,
+     ["team B's action", "-1"]),
+    ("soccer vs random step(2.0)", lambda: _soccer(opponent="random").step(2.0), TypeError,
+     ["action", "2.0", "0 .. 5"]),
+    ("soccer opponent answers 7", lambda: _soccer(opponent=lambda obs: 7).step(0), ValueError,
+     ["opponent's action", "7", "0 .. 5"]),
+    ("finite horizon 10**9", _dp("finite_horizon_value_iteration", 10**9), ValueError,
+     ["horizon", "1000000000", "FINITE_HORIZON_BYTES", "value_iteration"]),
+    ("finite horizon 2.5", _dp("finite_horizon_value_iteration", 2.5), TypeError,
+     ["horizon", "2.5"]),
+    ("finite horizon -1", _dp("finite_horizon_value_iteration", -1), ValueError,
+     ["horizon", "-1"]),
+    ("finite horizon gamma 2", _dp("finite_horizon_value_iteration", 3, gamma=2), ValueError,
+     ["gamma", "2", "[0, 1]"]),
+    ("value iteration gamma 1.5", _dp("value_iteration", 1.5), ValueError,
+     ["gamma", "1.5", "[0, 1]"]),
+    ("value iteration gamma '0.9'", _dp("value_iteration", "0.9"), TypeError,
+     ["gamma", "'0.9'"]),
+    ("value iteration theta nan", _dp("value_iteration", 0.9, theta=NAN), ValueError,
+     ["theta", "nan"]),
+    ("value iteration theta inf", _dp("value_iteration", 0.9, theta=INF), ValueError,
+     ["theta", "inf"]),
+    ("value iteration theta 0", _dp("value_iteration", 0.9, theta=0), ValueError,
+     ["theta", "0"]),
+    ("value iteration sweeps 1.5", _dp("value_iteration", 0.9, sweeps=1.5), TypeError,
+     ["sweeps", "1.5"]),
+    ("value iteration max_iterations 0", _dp("value_iteration", 0.9, max_iterations=0),
+     ValueError, ["max_iterations", "0"]),
+    ("value iteration V0 nan", _dp("value_iteration", 0.9, V0=np.full(16, NAN)), ValueError,
+     ["V0", "nan"]),
+    ("policy evaluation theta -1",
+     _dp("iterative_policy_evaluation", np.zeros(16, int), 0.9, theta=-1), ValueError,
+     ["theta", "-1"]),
+    ("policy iteration from a float policy",
+     _dp("policy_iteration", 0.9, policy=np.full(16, 0.5)), ValueError, ["non-integer", "0.5"]),
+    ("policy iteration theta nan",
+     _dp("policy_iteration", 0.9, evaluation="iterative", theta=NAN), ValueError,
+     ["theta", "nan"]),
+    ("q_from_v gamma -1", _dp("q_from_v", np.zeros(16), -1), ValueError, ["gamma", "-1"]),
+]
+
+
+def _gridworld():
+    from rlcourse.envs.gridworld import sutton_barto_4x4
+
+    env = sutton_barto_4x4()
+    env.reset(seed=0)
+    return env
+
+
+def _point_goal():
+    from rlcourse.envs.point_goal import PointGoalEnv
+
+    env = PointGoalEnv()
+    env.reset(seed=0)
+    return env
+
+
+LIBRARY_CASES += [
+    ("gridworld step(True)", lambda: _gridworld().step(True), ValueError, ["action", "True"]),
+    ("gridworld step(1.5)", lambda: _gridworld().step(1.5), ValueError, ["action", "1.5"]),
+    ("gridworld step(-1)", lambda: _gridworld().step(-1), ValueError, ["action", "-1"]),
+    ("point goal step(['0.5', '0.5'])", lambda: _point_goal().step(["0.5", "0.5"]), ValueError,
+     ["action", "'0.5'", "two finite numbers"]),
+    ("point goal step([nan, 0])", lambda: _point_goal().step([NAN, 0]), ValueError,
+     ["action", "nan", "two finite numbers"]),
+    ("point goal step([1, 2, 3])", lambda: _point_goal().step([1, 2, 3]), ValueError,
+     ["action", "[1, 2, 3]", "two"]),
+]
+
+
+def _from_gymnasium(next_state):
+    from rlcourse.mdp import from_gymnasium
+
+    return lambda: from_gymnasium({0: {0: [(1.0, next_state, 0.0, False)]},
+                                   1: {0: [(1.0, 1, 0.0, True)]}})
+
+
+LIBRARY_CASES += [
+    ("from_gymnasium next state -1", _from_gymnasium(-1), ValueError,
+     ["P[0][0]", "next state -1", "0..1"]),
+    ("from_gymnasium next state 2", _from_gymnasium(2), ValueError, ["next state 2", "0..1"]),
+    ("from_gymnasium next state 1.0", _from_gymnasium(1.0), ValueError,
+     ["next state 1.0", "0..1"]),
+]
+
+
+@pytest.mark.parametrize("call, kind, words", [case[1:] for case in LIBRARY_CASES],
+                         ids=[case[0] for case in LIBRARY_CASES])
+def test_library_refuses(call, kind, words):
+    refused(call, kind, *words)
+
+
+def test_refused_steps_change_nothing():
+    """A refused action leaves the environment as it was (no car moved, no player moved)."""
+    env = _car_rental()
+    cars = env.cars.copy()
+    with pytest.raises(TypeError):
+        env.step(1.5)
+    assert np.array_equal(env.cars, cars)
+    env = _soccer()
+    positions, ball, steps = env.positions.copy(), env.ball.copy(), env.steps
+    with pytest.raises(TypeError):
+        env.step((1.5, 0))
+    assert np.array_equal(env.positions, positions) and np.array_equal(env.ball, ball)
+    assert env.steps == steps

@@ -131,11 +131,13 @@ def test_finite_horizon_value_iteration():
         dp.finite_horizon_value_iteration(mdp, -1)
 
 
-@pytest.mark.parametrize("gamma", [-0.1, 1.5, float("nan"), "high"])
-def test_gamma_outside_zero_one(gamma):
-    with pytest.raises(ValueError, match="gamma"):
+@pytest.mark.parametrize("gamma, kind", [(-0.1, ValueError), (1.5, ValueError),
+                                         (float("nan"), ValueError), ("high", TypeError),
+                                         (True, TypeError)])
+def test_gamma_outside_zero_one(gamma, kind):
+    with pytest.raises(kind, match="gamma"):
         dp.policy_evaluation(two_state(), [0, 1], gamma)
-    with pytest.raises(ValueError, match="gamma"):
+    with pytest.raises(kind, match="gamma"):
         dp.value_iteration(two_state(), gamma)
 
 

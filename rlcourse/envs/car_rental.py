@@ -47,6 +47,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse import validate
 from rlcourse.mdp import TabularMDP
 
 MAX_CARS = 20
@@ -357,11 +358,10 @@ class JacksCarRentalEnv(gym.Env):
         return self.cars.copy(), self._info()
 
     def step(self, action):
-        move = int(action)
         p = self.problem
-        if not -p.max_move <= move <= p.max_move:
-            raise ValueError(f"action must be a net move in -{p.max_move}..{p.max_move}, "
-                             f"got {action!r}")
+        move = validate.integer("action", action, low=-p.max_move, high=p.max_move,
+                                fix=f"the action is the net move, the cars moved overnight "
+                                f"from location 1 to 2 (negative: from 2 to 1)")
         moved = min(move, int(self.cars[0])) if move >= 0 else -min(-move, int(self.cars[1]))
         after_move = self.cars + np.array([-moved, moved])
         lost = np.maximum(after_move - p.max_cars, 0)

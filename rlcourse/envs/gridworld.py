@@ -256,7 +256,7 @@ class GridWorldEnv(gym.Env):
         return self.s, {"prob": 1.0}
 
     def step(self, action):
-        if not self.action_space.contains(action):
+        if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
             raise ValueError(f"action must be 0 (left), 1 (down), 2 (right) or 3 (up), got "
                              f"{action!r}")
         transitions = self.P[self.s][int(action)]

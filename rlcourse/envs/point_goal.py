@@ -121,10 +121,18 @@ class PointGoalEnv(gym.Env):
         return self._obs(), self._info()
 
     def step(self, action):
-        action = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        if action.shape != (2,) or not np.all(np.isfinite(action)):
+        given = action
+        try:
+            action = np.asarray(action)
+        except (TypeError, ValueError):  # ragged lists
+            action = None
+        if action is not None and action.dtype.kind in "iuf":  # no strings, bools, objects
+            action = np.clip(action.astype(np.float64).reshape(-1), -1.0, 1.0)
+        else:
+            action = None
+        if action is None or action.shape != (2,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be two finite numbers (the move along x and y), "
-                             f"got {action!r}")
+                             f"got {given!r}")
         self.position = np.clip(self.position + self.max_speed * action, -1.0, 1.0).astype(
             np.float32)
         reward = float(self.compute_reward(self.position, self.goal))

@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import Env, spaces
 
+from rlcourse import validate
+
 STAY, UP, DOWN, LEFT, RIGHT, KICK = range(6)
 ACTION_NAMES = ("STAY", "UP", "DOWN", "LEFT", "RIGHT", "KICK")
+_ACTIONS_FIX = "a player's action is a whole number 0..5 (" + ", ".join(
+    f"{i} {name}" for i, name in enumerate(ACTION_NAMES)) + ")"
 MOVES = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1)}
 LOOSE, TEAM_A, TEAM_B = 0, 1, 2
 _MIRROR_ACTION = np.array([STAY, UP, DOWN, RIGHT, LEFT, KICK])
@@ -170,21 +174,24 @@ class GridSoccerEnv(Env):
 
     def step(self, action):
         if self.opponent is None:
-            action = np.asarray(action).reshape(-1)
-            if action.shape != (2,):
+            # a tuple's own items (np.asarray would turn (True, 0) into [1, 0])
+            action = list(action) if isinstance(action, (tuple, list)) \
+                else np.asarray(action).reshape(-1)
+            if len(action) != 2:
                 raise ValueError(f"this environment takes both teams' actions (a, b), got {action}; "
                                  "give opponent= for a single-agent game")
-            actions = [int(action[0]), int(action[1])]
+            actions = [validate.index(f"team {team}'s action", a, 6, fix=_ACTIONS_FIX)
+                       for team, a in zip("AB", action)]
         else:
+            actions = [validate.index("action", action, 6, fix=_ACTIONS_FIX)]
             mine = self._observation()
             if self.opponent == "random":
                 theirs = int(self.np_random.integers(6))
             else:
-                theirs = int(self.opponent(self.observation_for(mine, 1)))
-            actions = [int(action), self.action_for(theirs, 1)]
-        for a in actions:
-            if not 0 <= a < 6:
-                raise ValueError(f"actions are 0..5 ({', '.join(ACTION_NAMES)}), got {a}")
+                theirs = validate.index("the opponent's action",
+                                        self.opponent(self.observation_for(mine, 1)), 6,
+                                        fix=_ACTIONS_FIX)
+            actions.append(self.action_for(theirs, 1))
         scorer = None
         order = (0, 1) if self.np_random.random() < 0.5 else (1, 0)
         for team in order:
