@@ -132,32 +132,50 @@ def cmd_plugin(args):
     return 0
 
 
-def _add_plugins(subparsers, package_name, with_json, argv):
-    for name, (module_name, help_text) in _plugins(package_name).items():
+def _requested(argv, command):
+    """The NAME of ``rlcourse COMMAND NAME ...`` in `argv`, or None: the first two words that
+    are not options (no option before NAME takes a value), so that an option's value that
+    happens to be a plugin's name (``--out fetchslide``) is never taken for one."""
+    words = [word for word in argv if not word.startswith("-")]
+    return words[1] if len(words) >= 2 and words[0] == command else None
+
+
+def _add_plugins(subparsers, command, requested, parsers):
+    for name, (module_name, help_text) in _plugins(f"rlcourse.{command}").items():
         text = help_text.replace("%", "%%")  # argparse formats help strings with %
         parser = subparsers.add_parser(name, help=text, description=text)
-        if name in argv:  # only the command being run (or asked for help) is imported
+        parsers[(command, name)] = parser
+        if name == requested:  # only the command being run (or asked for help) is imported
             module = importlib.import_module(module_name)
             module.add_arguments(parser)
-            if with_json:
-                parser.add_argument("--json", action="store_true",
-                                    help="print the result as one JSON object on the last line")
+            parser.add_argument("--json", action="store_true",
+                                help="print the result as one JSON object on the last line")
             parser.set_defaults(func=cmd_plugin, plugin=module)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: the command, the problem, the help."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
 
 
 def build_parser(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = argparse.ArgumentParser(prog="rlcourse", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter,
-                                     epilog="\n".join(__doc__.split("\n")[2:]))
+    parser = _Parser(prog="rlcourse", description=__doc__.split("\n\n")[0],
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     epilog="\n".join(__doc__.split("\n")[2:]))
     parser.add_argument("--version", action="version", version=_version())
+    # COMMAND and NAME are checked after parsing (`parse`): argparse would report a missing
+    # COMMAND before an unknown option (`rlcourse --bogus`)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
+    parser.commands = parsers = {(): parser}
 
     p = sub.add_parser("doctor", help="check the installation and headless rendering",
                        description="Print the versions of the course's packages, check that "
                        "FetchSlide-v4 builds and that a frame renders without a display. "
                        "Exits 1, with a hint, when something is wrong.")
+    parsers[("doctor",)] = p
     p.add_argument("--no-render", action="store_true", help="skip the rendering check")
     p.set_defaults(func=cmd_doctor)
 
@@ -175,6 +193,7 @@ def build_parser(argv=None):
                        "Under CI (CI set) it only reports that the course is installed.",
                        epilog="examples:\n  rlcourse lab\n  rlcourse lab --port 8890 "
                        "--no-browser\n  rlcourse lab my-work/01_bandits_exercise.ipynb")
+    parsers[("lab",)] = p
     p.add_argument("jupyter_args", nargs=argparse.REMAINDER, metavar="ARGS",
                    help="options and paths for jupyter lab")
     p.set_defaults(func=cmd_lab)
@@ -186,6 +205,7 @@ def build_parser(argv=None):
                        "solutions/NN_name.ipynb, replacing each ### BEGIN SOLUTION ... "
                        "### END SOLUTION block with a blank. check: exit 1 when exercises/ "
                        "differs from what build would write.")
+    parsers[("exercises",)] = p
     p.add_argument("action", choices=["start", "build", "check"])
     p.add_argument("--solutions", help="folder of solution notebooks (default: solutions/)")
     p.add_argument("--out", help="folder of exercise notebooks (default: exercises/)")
@@ -196,6 +216,7 @@ def build_parser(argv=None):
                        "exercise's visible and hidden checks in this process on the "
                        "notebook's functions. Prints a report per notebook. Exit status 0 "
                        "whatever the scores, 130 when interrupted (finished grades are kept).")
+    parsers[("grade",)] = p
     from rlcourse.grading import batch
 
     batch.add_arguments(p)
@@ -204,13 +225,15 @@ def build_parser(argv=None):
     p = sub.add_parser("bench", help="run a named benchmark",
                        description="Named speed and quality benchmarks; each prints one JSON "
                        "object on its last line with --json.")
-    _add_plugins(p.add_subparsers(dest="name", metavar="NAME", required=True),
-                 "rlcourse.bench", with_json=True, argv=argv)
+    parsers[("bench",)] = p
+    _add_plugins(p.add_subparsers(dest="name", metavar="NAME"), "bench",
+                 _requested(argv, "bench"), parsers)
 
     p = sub.add_parser("train", help="run a training command",
                        description="Long training runs with checkpoints and logs.")
-    _add_plugins(p.add_subparsers(dest="name", metavar="NAME", required=True),
-                 "rlcourse.train", with_json=False, argv=argv)
+    parsers[("train",)] = p
+    _add_plugins(p.add_subparsers(dest="name", metavar="NAME"), "train",
+                 _requested(argv, "train"), parsers)
     return parser
 
 
@@ -220,6 +243,25 @@ def _version():
     return f"rlcourse {__version__}"
 
 
+def parse(argv):
+    """The arguments of `argv`; a usage error exits 2 with one line from the parser of the
+    command it belongs to (``rlcourse doctor --bogus`` is the doctor's unknown option)."""
+    parser = build_parser(argv)
+    args, unknown = parser.parse_known_args(argv)
+    words = (args.command,) + ((args.name,) if args.command in ("bench", "train") else ())
+    owner = parser.commands.get(tuple(w for w in words if w is not None), parser)
+    if unknown:
+        owner.error(f"unrecognized arguments: {' '.join(unknown)}")
+    if args.command is None:
+        commands = sorted(words[0] for words in parser.commands if len(words) == 1)
+        parser.error(f"give a COMMAND: {', '.join(commands)}")
+    if args.command in ("bench", "train") and args.name is None:
+        names = sorted(words[1] for words in parser.commands
+                       if len(words) == 2 and words[0] == args.command)
+        owner.error(f"give the NAME of a {args.command} command: {', '.join(names)}")
+    return args
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["lab"] and not {"-h", "--help"} & set(argv[1:]):
@@ -227,11 +269,13 @@ def main(argv=None):
         # options it does not know (`rlcourse lab --port 8890 notebooks/x.ipynb`)
         args = argparse.Namespace(command="lab", func=cmd_lab, jupyter_args=argv[1:])
     else:
-        args = build_parser(argv).parse_args(argv)
+        args = parse(argv)
+    prog = " ".join(["rlcourse", args.command, *([args.name] if args.command in ("bench", "train")
+                                                   else [])])
     try:
         return args.func(args)
     except UsageError as error:
-        print(f"rlcourse {args.command}: error: {error}", file=sys.stderr)
+        print(f"{prog}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

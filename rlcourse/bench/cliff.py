@@ -14,8 +14,7 @@ import time
 
 import numpy as np
 
-from rlcourse import tabular
-from rlcourse.errors import UsageError
+from rlcourse import arguments, tabular
 
 NAME = "cliff"
 HELP = "SARSA vs Q-learning on CliffWalking-v1 (S&B Fig 6.4): online and greedy returns"
@@ -25,13 +24,15 @@ TARGETS = {"sarsa_online": (-30.0, -20.0), "q_learning_online": (-60.0, -40.0),
 
 
 def add_arguments(parser):
-    parser.add_argument("--runs", type=int, default=100, help="independent runs (default 100)")
-    parser.add_argument("--episodes", type=int, default=500,
+    parser.add_argument("--runs", type=int, action=arguments.COUNT, default=100,
+                        help="independent runs (default 100)")
+    parser.add_argument("--episodes", type=int, action=arguments.COUNT, default=500,
                         help="episodes per run (default 500, as S&B)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first run; run i "
-                        "uses seed + i (default 0)")
-    parser.add_argument("--alpha", type=float, default=0.5, help="step size (default 0.5)")
-    parser.add_argument("--epsilon", type=float, default=0.1,
+    parser.add_argument("--seed", type=int, action=arguments.SEED, default=0,
+                        help="seed of the first run; run i uses seed + i (default 0)")
+    parser.add_argument("--alpha", type=float, action=arguments.STEP_SIZE, default=0.5,
+                        help="step size in (0, 1] (default 0.5)")
+    parser.add_argument("--epsilon", type=float, action=arguments.PROBABILITY, default=0.1,
                         help="exploration rate (default 0.1)")
 
 
@@ -53,8 +54,6 @@ def cliff_walking(runs, episodes, seed=0, alpha=0.5, epsilon=0.1, progress=True)
 
 
 def run(args):
-    if args.runs < 1 or args.episodes < 1:
-        raise UsageError("--runs and --episodes must be at least 1")
     first = min(100, args.episodes - 1)
     results = cliff_walking(args.runs, args.episodes, args.seed, args.alpha, args.epsilon)
     out = {}

@@ -26,7 +26,7 @@ import time
 
 import gymnasium as gym
 
-from rlcourse import dp, mdp, tabular
+from rlcourse import arguments, dp, mdp, policies, tabular
 from rlcourse.errors import UsageError
 
 NAME = "frozenlake"
@@ -58,11 +58,12 @@ EVALUATION_EPISODES = 10_000
 
 
 def add_arguments(parser):
-    parser.add_argument("--seed", type=int, default=0, help="training seed; the evaluation "
-                        "uses seed + 1 (default 0)")
-    parser.add_argument("--save", metavar="FILE", help="also write the learned Q tables "
-                        "to FILE (.npz, keys like q_learning_8x8)")
-    parser.add_argument("--episodes-scale", type=float, default=1.0,
+    parser.add_argument("--seed", type=int, action=arguments.SEED, default=0,
+                        help="training seed; the evaluation uses seed + 1 (default 0)")
+    parser.add_argument("--save", metavar="FILE", action=arguments.output_file(".npz"),
+                        help="also write the learned Q tables to FILE (.npz, keys like "
+                             "q_learning_8x8)")
+    parser.add_argument("--episodes-scale", type=float, action=arguments.POSITIVE, default=1.0,
                         help="multiply every episode budget (e.g. 0.01 for a quick look; "
                         "the targets assume 1)")
 
@@ -97,13 +98,13 @@ def train(method_name, size, seed=0, episodes_scale=1.0, callback=None):
     decay = max(1, int(settings["decay"] * episodes))
     kind, value = settings["epsilon"]
     if kind == "linear":
-        epsilon = tabular.linear_schedule(1.0, 0.0, max(1, int(value * episodes)))
+        epsilon = policies.linear_schedule(1.0, 0.0, max(1, int(value * episodes)))
     else:
-        epsilon = tabular.harmonic_schedule(value)
+        epsilon = policies.harmonic_schedule(value)
     method = getattr(tabular, method_name)
     model = tabular.ToyTextModel(make(size))
     start = time.perf_counter()
-    result = method(model, episodes, alpha=tabular.linear_schedule(*settings["alpha"], decay),
+    result = method(model, episodes, alpha=policies.linear_schedule(*settings["alpha"], decay),
                     gamma=settings["gamma"], epsilon=epsilon,
                     seed=seed, callback=callback)
     return result, time.perf_counter() - start

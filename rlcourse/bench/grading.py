@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from rlcourse import arguments
+
 NAME = "grading"
 HELP = ("the grader's overhead per notebook (wall minus the notebook's own cell time) and the "
         "speed-up of --jobs 2 over --jobs 1 on copies of a solved exercise")
@@ -38,7 +40,7 @@ TARGET_SPEEDUP = 1.8
 
 
 def add_arguments(parser):
-    parser.add_argument("--copies", type=int, default=10,
+    parser.add_argument("--copies", type=int, action=arguments.COUNT, default=10,
                         help="copies of the solved notebook in the batch (default 10)")
     parser.add_argument("--notebook", default=None,
                         help="the solved notebook to copy (default solutions/00_start_here.ipynb)")

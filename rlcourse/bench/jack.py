@@ -23,6 +23,8 @@ import time
 
 import numpy as np
 
+from rlcourse import arguments
+
 NAME = "jack"
 HELP = "Jack's car rental (S&B Fig 4.2): build the MDP, run policy iteration, time both"
 
@@ -33,7 +35,7 @@ def add_arguments(parser):
                         help="exact: Poisson tails kept (default); truncated: Poisson sums cut "
                              "at 10 as in the widely copied code; constant-returns: also "
                              "returns fixed at their means")
-    parser.add_argument("--repeat", type=int, default=3,
+    parser.add_argument("--repeat", type=int, action=arguments.COUNT, default=3,
                         help="runs to time; the fastest is reported (default 3)")
 
 
@@ -66,10 +68,7 @@ def solve(variant):
 
 def run(args):
     from rlcourse.envs import car_rental
-    from rlcourse.errors import UsageError
 
-    if args.repeat < 1:
-        raise UsageError(f"--repeat must be at least 1, got {args.repeat}")
     one_thread = _one_blas_thread()
     times, result = [], None
     for index in range(args.repeat):

@@ -15,8 +15,8 @@ per agent for 2000 x 1000 on the course's 2-core machine.
 import sys
 import time
 
+from rlcourse import arguments
 from rlcourse.bandits import UCB, EpsilonGreedy, GaussianTestbed, GradientBandit, simulate
-from rlcourse.errors import UsageError
 
 NAME = "testbed"
 HELP = ("S&B's 10-armed testbed: greedy, epsilon 0.01/0.1, UCB c=2, gradient alpha=0.1; "
@@ -37,21 +37,18 @@ def agents():
 
 
 def add_arguments(parser):
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=int, action=arguments.SEED, default=0,
                         help="seed of the testbed's true values; agent i uses seed + 1 + i "
                         "(default 0)")
-    parser.add_argument("--runs", type=int, default=2000,
+    parser.add_argument("--runs", type=int, action=arguments.COUNT, default=2000,
                         help="independent bandit problems (default 2000, as in S&B)")
-    parser.add_argument("--steps", type=int, default=1000,
+    parser.add_argument("--steps", type=int, action=arguments.COUNT, default=1000,
                         help="time steps per run (default 1000, as in S&B)")
-    parser.add_argument("--arms", type=int, default=10, help="arms per problem (default 10)")
+    parser.add_argument("--arms", type=int, action=arguments.COUNT, default=10,
+                        help="arms per problem (default 10)")
 
 
 def run(args) -> dict:
-    for name in ("runs", "steps", "arms"):
-        value = getattr(args, name)
-        if value < 1:
-            raise UsageError(f"--{name} must be at least 1, got {value}")
     testbed = GaussianTestbed(k=args.arms, runs=args.runs, seed=args.seed)
     last = min(LAST, args.steps)
     result = {}

@@ -9,13 +9,13 @@ import json
 import sys
 
 
-def publish_json(run, result: dict) -> dict:
-    """Publish `result` as the JSON file ``run.out``; return ``{"out", "seconds"}``."""
+def publish_json(run, name, result: dict) -> dict:
+    """Publish `result` as the JSON file ``OUT/name``; return ``{"out", "seconds"}``."""
     text = json.dumps(result, separators=(",", ":"))
-    run.path(run.out.name).write_text(text)           # the run folder keeps its own copy
-    run.publish({run.out.name: text})
-    print(f"wrote {run.out} in {result['seconds']} s", file=sys.stderr)
-    return {"out": str(run.out), "seconds": result["seconds"]}
+    run.path(name).write_text(text)                   # the run folder keeps its own copy
+    run.publish({name: text})
+    print(f"wrote {run.out / name} in {result['seconds']} s", file=sys.stderr)
+    return {"out": str(run.out / name), "seconds": result["seconds"]}
 
 
 def csv_text(rows, columns) -> str:

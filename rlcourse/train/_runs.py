@@ -3,9 +3,12 @@
 Every ``rlcourse train NAME`` command (FetchSlide's has its own, `_fetchslide.runfolder`)
 works like this:
 
-* ``--out`` (required) is the destination: a folder, or a file for the commands that write
-  one JSON. A destination inside the course's shipped data (``rlcourse/data/``) is refused
-  unless ``--publish`` is given, so that a trial run cannot replace what the notebooks load.
+* ``--out`` (required) is the destination folder; each command publishes fixed file names
+  into it. It is checked before any work (a folder, or a path where one can be made and
+  written: `rlcourse.validate.output_folder`; none of the command's file names an
+  existing folder there). A destination inside the course's shipped data (``rlcourse/data/``) is
+  refused unless ``--publish`` is given, so that a trial run cannot replace what the
+  notebooks load.
 * While it runs, the command writes only into its run folder (``--run-dir``, by default a
   new folder in the system's temporary directory): checkpoints, partial logs.
 * At the end of a successful run, `Run.publish` writes each result file and its
@@ -32,6 +35,7 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
+from rlcourse import arguments
 from rlcourse.errors import UsageError
 
 PACKAGE = Path(__file__).resolve().parent.parent
@@ -45,8 +49,9 @@ UNKNOWN = "unknown"
 
 def add_arguments(parser, out_help):
     """``--out`` (required), ``--run-dir`` and ``--publish``."""
-    parser.add_argument("--out", required=True, help=out_help)
-    parser.add_argument("--run-dir", default=None,
+    parser.add_argument("--out", required=True, action=arguments.OUTPUT_FOLDER, metavar="DIR",
+                        help=out_help)
+    parser.add_argument("--run-dir", default=None, action=arguments.OUTPUT_FOLDER, metavar="DIR",
                         help="folder for this run's checkpoints and partial logs (default: a "
                              "new folder in the temporary directory); the destination --out "
                              "is written only at the end of a successful run")
@@ -150,20 +155,26 @@ def read_provenance(path):
 class Run:
     """One training command's run: its run folder, its clocks, what it will publish.
 
-    ``run = Run(NAME, args, seeds)`` checks the destination and makes the run folder;
-    the command writes its files as ``run.path(NAME)``; ``run.publish({...})`` ends it.
+    ``run = Run(NAME, args, seeds, files)`` checks the destination (`files`: the names the
+    command may publish there) and makes the run folder; the command writes its files as
+    ``run.path(NAME)``; ``run.publish({...})`` ends it.
     """
 
-    def __init__(self, name, args, seeds, out_is_file=False):
+    def __init__(self, name, args, seeds, files=()):
         self.name, self.seeds = name, [int(s) for s in seeds]
         self.command = command_line(name, args)
-        self.out = Path(args.out)
-        self.destination = self.out.parent if out_is_file else self.out
-        if out_is_file and (self.out.is_dir() or args.out.endswith(os.sep)):
-            raise UsageError(f"--out {args.out} is a folder; give the file to write, e.g. "
-                             f"{self.out / 'result.json'}")
-        if not out_is_file and self.out.is_file():
-            raise UsageError(f"--out {args.out} is a file; give the folder to write into")
+        self.out = self.destination = Path(args.out)
+        if len(set(self.seeds)) != len(self.seeds):
+            raise UsageError(f"--seeds {' '.join(map(str, self.seeds))}: a seed is repeated; "
+                             f"give each seed once")
+        if self.out.exists() and not self.out.is_dir():
+            raise UsageError(f"--out {args.out} is a file: give the folder to write into")
+        for file in files:
+            for target in (self.out / file, self.out / (file + SUFFIX)):
+                if target.is_dir():
+                    raise UsageError(f"--out {args.out}: {target} is a folder, where this "
+                                     f"command publishes a file: move it away or give "
+                                     f"another --out")
         if inside_package_data(self.out) and not args.publish:
             raise UsageError(
                 f"--out {args.out} is inside the course's shipped data ({PACKAGE_DATA}), which "

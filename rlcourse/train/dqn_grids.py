@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from rlcourse import arguments
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import csv_text, merger
@@ -52,8 +53,9 @@ def add_arguments(parser):
     parser.add_argument("--env", choices=sorted(SETTINGS), required=True, help="the problem")
     parser.add_argument("--methods", nargs="+", choices=["dqn", "q-learning"],
                         default=["q-learning", "dqn"], help="which learners (default: both)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="one run per seed")
-    parser.add_argument("--timesteps", type=int, default=None,
+    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0],
+                        help="one run per seed (default: 0)")
+    parser.add_argument("--steps", type=int, action=arguments.COUNT, default=None,
                         help="environment steps per run (default: robot 20000, taxi 100000)")
     _runs.add_arguments(parser, "folder that receives grids.csv at the end")
 
@@ -110,12 +112,12 @@ def run_dqn(settings, seed, timesteps):
 
 def run(args):
     settings = SETTINGS[args.env]
-    timesteps = args.timesteps or settings["steps"]
+    timesteps = args.steps or settings["steps"]
     if timesteps < settings["every"]:
-        raise UsageError(f"--timesteps must be at least {settings['every']} for {args.env}, "
-                         f"got {timesteps}")
+        raise UsageError(f"--steps {timesteps}: {args.env} is evaluated every "
+                         f"{settings['every']} steps; give at least {settings['every']}")
     torch.set_num_threads(1)
-    with _runs.Run(NAME, args, args.seeds) as run:
+    with _runs.Run(NAME, args, args.seeds, ["grids.csv"]) as run:
         return _train(args, settings, timesteps, run)
 
 

@@ -1,6 +1,6 @@
 """CartPole-v1: which of REINFORCE's return variants matter (unit 08, section 5).
 
-    rlcourse train reinforce-cartpole-variants --out rlcourse/data/reinforce/cartpole_variants.json --publish
+    rlcourse train reinforce-cartpole-variants --out rlcourse/data/reinforce --publish
 
 Trains the benchmark's configuration (`rlcourse.bench.reinforce_cartpole.BEST`) with parts
 switched off: the total return instead of the reward-to-go, no baseline, no normalisation.
@@ -12,13 +12,14 @@ import time
 
 import torch
 
+from rlcourse import arguments
 from rlcourse.bench.reinforce_cartpole import BEST, ENV_ID
 from rlcourse.deep.reinforce import REINFORCE
-from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import publish_json
 
 NAME = "reinforce-cartpole-variants"
+FILE = "cartpole_variants.json"
 HELP = "CartPole-v1: REINFORCE with the total return, reward-to-go, a baseline, normalisation"
 
 VARIANTS = {
@@ -30,16 +31,17 @@ VARIANTS = {
 
 
 def add_arguments(parser):
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--episodes", type=int, default=300, help="episodes per run (300)")
-    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
+    parser.add_argument("--seeds", type=int, nargs="+", action=arguments.SEED,
+                        default=[0, 1, 2, 3, 4],
+                        help="one run per seed and variant (default: 0 1 2 3 4)")
+    parser.add_argument("--episodes", type=int, action=arguments.COUNT, default=300,
+                        help="episodes per run (300)")
+    _runs.add_arguments(parser, f"folder that receives {FILE} at the end of the run")
 
 
 def run(args):
-    if args.episodes < 1:
-        raise UsageError(f"--episodes must be positive, got {args.episodes}")
     torch.set_num_threads(1)
-    with _runs.Run(NAME, args, args.seeds, out_is_file=True) as run:
+    with _runs.Run(NAME, args, args.seeds, [FILE]) as run:
         start = time.perf_counter()
         result = {"episodes": args.episodes, "variants": {}}
         for name, config in VARIANTS.items():
@@ -53,4 +55,4 @@ def run(args):
             result["variants"][name] = {"config": {**config, "hidden_sizes": list(config["hidden_sizes"])},
                                         "returns": runs}
         result["seconds"] = round(time.perf_counter() - start, 1)
-        return publish_json(run, result)
+        return publish_json(run, FILE, result)

@@ -1,6 +1,6 @@
 """REINFORCE on FrozenLake 4x4, not slippery (the student's conversation): learning rates and return variants.
 
-    rlcourse train reinforce-frozenlake --out rlcourse/data/reinforce/frozenlake.json --publish
+    rlcourse train reinforce-frozenlake --out rlcourse/data/reinforce --publish
 
 The conversation's algorithm is REINFORCE with the *total* episode return as every step's weight,
 no discount, a linear softmax policy on the one-hot state, Adam, one update per episode and
@@ -23,7 +23,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from rlcourse.deep.reinforce import REINFORCE, evaluate_policy
+from rlcourse import arguments
+from rlcourse.deep.common import evaluate_policy
+from rlcourse.deep.reinforce import REINFORCE
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import publish_json
@@ -40,6 +42,7 @@ VARIANTS = {
                                           "gamma": 0.9, "baseline": True, "baseline_lr": 0.1},
 }
 BLOCK = 50
+FILE = "frozenlake.json"
 
 
 def make_env():
@@ -74,25 +77,28 @@ def train_run(lr, seed, episodes=500, **config):
 
 
 def add_arguments(parser):
-    parser.add_argument("--lrs", type=float, nargs="+",
+    parser.add_argument("--lrs", type=float, action=arguments.POSITIVE, nargs="+",
                         default=[0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0])
-    parser.add_argument("--variant-lr", type=float, default=0.01,
+    parser.add_argument("--variant-lr", type=float, action=arguments.POSITIVE, default=0.01,
                         help="learning rate of the variant comparison (0.01, the conversation's)")
-    parser.add_argument("--seeds", type=int, default=12, help="seeds 0..N-1 per setting (12)")
-    parser.add_argument("--episodes", type=int, default=500, help="episodes per run (500)")
-    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
+    parser.add_argument("--seeds", type=int, nargs="+", action=arguments.SEED,
+                        default=list(range(12)),
+                        help="one run per seed and setting (default: 0 1 ... 11)")
+    parser.add_argument("--episodes", type=int, action=arguments.COUNT, default=500,
+                        help="episodes per run (500)")
+    _runs.add_arguments(parser, f"folder that receives {FILE} at the end of the run")
 
 
 def run(args):
     if args.episodes % BLOCK:
         raise UsageError(f"--episodes must be a multiple of {BLOCK}, got {args.episodes}")
     torch.set_num_threads(1)
-    with _runs.Run(NAME, args, range(args.seeds), out_is_file=True) as run:
+    with _runs.Run(NAME, args, args.seeds, [FILE]) as run:
         start = time.perf_counter()
         result = {"episodes": args.episodes, "block": BLOCK, "variant_lr": args.variant_lr,
                   "lr_sweep": [], "variants": {}}
         for lr in args.lrs:
-            for seed in range(args.seeds):
+            for seed in args.seeds:
                 result["lr_sweep"].append(train_run(lr, seed, args.episodes))
             runs = [r for r in result["lr_sweep"] if r["lr"] == lr]
             print(f"lr {lr}: greedy {np.mean([r['greedy'] for r in runs]):.2f}, sampled "
@@ -102,9 +108,9 @@ def run(args):
                 runs = [r for r in result["lr_sweep"] if r["lr"] == args.variant_lr]
             else:
                 runs = [train_run(args.variant_lr, seed, args.episodes, **config)
-                        for seed in range(args.seeds)]
+                        for seed in args.seeds]
             result["variants"][name] = {"config": config, "runs": runs}
             print(f"{name}: greedy {np.mean([r['greedy'] for r in runs]):.2f}, sampled "
                   f"{np.mean([r['sampled'] for r in runs]):.3f}", file=sys.stderr)
         result["seconds"] = round(time.perf_counter() - start, 1)
-        return publish_json(run, result)
+        return publish_json(run, FILE, result)

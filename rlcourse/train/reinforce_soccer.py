@@ -1,6 +1,6 @@
 """Grid soccer (seed 001, question 13): independent REINFORCE for both teams.
 
-    rlcourse train reinforce-soccer --out rlcourse/data/reinforce/soccer.json --publish
+    rlcourse train reinforce-soccer --out rlcourse/data/reinforce --publish
 
 Two experiments on `rlcourse/GridSoccer-v0` (7 x 5 field, step limit 100):
 
@@ -23,6 +23,7 @@ import time
 import numpy as np
 import torch
 
+from rlcourse import arguments
 from rlcourse.deep.reinforce import REINFORCE, Episode
 from rlcourse.envs.soccer import GridSoccerEnv
 from rlcourse.errors import UsageError
@@ -30,6 +31,7 @@ from rlcourse.train import _runs
 from rlcourse.train._results import publish_json
 
 NAME = "reinforce-soccer"
+FILE = "soccer.json"
 HELP = "grid soccer: REINFORCE vs a random team, and two independent REINFORCE teams"
 
 #: hyperparameters of both teams' agents
@@ -39,13 +41,15 @@ AGENT = dict(returns="reward_to_go", gamma=0.99, baseline=True, normalize=False,
 
 
 def add_arguments(parser):
-    parser.add_argument("--episodes", type=int, default=3000, help="training episodes (3000)")
-    parser.add_argument("--eval-every", type=int, default=250,
+    parser.add_argument("--episodes", type=int, action=arguments.COUNT, default=3000,
+                        help="training episodes (3000)")
+    parser.add_argument("--eval-every", type=int, action=arguments.COUNT, default=250,
                         help="training episodes between evaluations (250)")
-    parser.add_argument("--eval-episodes", type=int, default=200,
+    parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT, default=200,
                         help="games per evaluation and pairing (200)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (0 1 2)")
-    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
+    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0, 1, 2],
+                        help="one run per seed (0 1 2)")
+    _runs.add_arguments(parser, f"folder that receives {FILE} at the end of the run")
 
 
 def make_agent(seed, **overrides):
@@ -153,7 +157,7 @@ def train_independent(episodes, seed, eval_every=250, eval_episodes=200, against
 
 def run(args):
     torch.set_num_threads(1)
-    with _runs.Run(NAME, args, args.seeds, out_is_file=True) as run:
+    with _runs.Run(NAME, args, args.seeds, [FILE]) as run:
         start = time.perf_counter()
         result = {"config": {**AGENT, "hidden_sizes": list(AGENT["hidden_sizes"])},
                   "episodes": args.episodes, "eval_every": args.eval_every,
@@ -167,4 +171,4 @@ def run(args):
             result["vs_learning"][str(seed)] = log
             print(f"seed {seed} vs learning: {log[-1]}", file=sys.stderr)
         result["seconds"] = round(time.perf_counter() - start, 1)
-        return publish_json(run, result)
+        return publish_json(run, FILE, result)

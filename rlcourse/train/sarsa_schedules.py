@@ -1,6 +1,6 @@
 """SARSA on slippery FrozenLake 8x8 with two exploration schedules (unit 06).
 
-    rlcourse train sarsa-schedules --out rlcourse/data/frozenlake/sarsa_schedules.json --publish
+    rlcourse train sarsa-schedules --out rlcourse/data/frozenlake --publish
 
 SARSA learns the values of the policy it follows, so how exploration ends matters. This
 command trains SARSA on ``FrozenLake8x8-v1`` (200-step limit) with the settings of
@@ -21,7 +21,7 @@ best success within the time limit (finite-horizon value iteration).
 import sys
 import time
 
-from rlcourse import tabular
+from rlcourse import arguments, policies, tabular
 from rlcourse.bench import frozenlake as lake
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
@@ -30,19 +30,21 @@ from rlcourse.train._results import publish_json
 NAME = "sarsa-schedules"
 HELP = "SARSA on FrozenLake 8x8: epsilon falling linearly to 0 vs the GLIE 1000/(1000+k)"
 
+FILE = "sarsa_schedules.json"
 SIZE = "8x8"
 SCHEDULES = {
-    "linear": lambda episodes: tabular.linear_schedule(1.0, 0.0, max(1, int(0.8 * episodes))),
-    "harmonic": lambda episodes: tabular.harmonic_schedule(1000),
+    "linear": lambda episodes: policies.linear_schedule(1.0, 0.0, max(1, int(0.8 * episodes))),
+    "harmonic": lambda episodes: policies.harmonic_schedule(1000),
 }
 
 
 def add_arguments(parser):
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4],
+    parser.add_argument("--seeds", type=int, nargs="+", action=arguments.SEED,
+                        default=[0, 1, 2, 3, 4],
                         help="training seeds (default: 0 1 2 3 4)")
-    parser.add_argument("--episodes-scale", type=float, default=1.0,
+    parser.add_argument("--episodes-scale", type=float, action=arguments.POSITIVE, default=1.0,
                         help="multiply the 30,000 training episodes (e.g. 0.01 for a test)")
-    _runs.add_arguments(parser, "the JSON file to write at the end of the run")
+    _runs.add_arguments(parser, f"folder that receives {FILE} at the end of the run")
 
 
 def train(schedule: str, seed: int, episodes_scale: float = 1.0):
@@ -53,17 +55,13 @@ def train(schedule: str, seed: int, episodes_scale: float = 1.0):
     episodes = max(1, int(round(settings["episodes"] * episodes_scale)))
     decay = max(1, int(settings["decay"] * episodes))
     model = tabular.ToyTextModel(lake.make(SIZE))
-    return tabular.sarsa(model, episodes, alpha=tabular.linear_schedule(*settings["alpha"], decay),
+    return tabular.sarsa(model, episodes, alpha=policies.linear_schedule(*settings["alpha"], decay),
                          gamma=settings["gamma"], epsilon=SCHEDULES[schedule](episodes),
                          seed=seed)
 
 
 def run(args):
-    if len(set(args.seeds)) != len(args.seeds):
-        raise UsageError(f"--seeds {args.seeds}: a seed is repeated")
-    if args.episodes_scale <= 0:
-        raise UsageError(f"--episodes-scale must be positive, got {args.episodes_scale}")
-    with _runs.Run(NAME, args, args.seeds, out_is_file=True) as run:
+    with _runs.Run(NAME, args, args.seeds, [FILE]) as run:
         start = time.perf_counter()
         runs = []
         for schedule in SCHEDULES:
@@ -82,4 +80,4 @@ def run(args):
                   "evaluation_episodes": lake.EVALUATION_EPISODES, "target": lake.TARGETS[SIZE],
                   "optimum": round(lake.optimum(SIZE), 4), "runs": runs,
                   "seconds": round(time.perf_counter() - start, 1)}
-        return publish_json(run, result)
+        return publish_json(run, FILE, result)
