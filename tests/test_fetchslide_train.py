@@ -65,6 +65,21 @@ def test_resume_refuses_changed_options_and_the_other_algorithm(her_run, capsys)
     assert "batch-size" in capsys.readouterr().err
     assert train("--algo", "elite", "--out", her_run, "--resume", "--steps", 300) == 2
     assert "--algo her" in capsys.readouterr().err
+    before = (her_run / "checkpoint.pt").read_bytes()
+    assert train("--algo", "her", "--out", her_run, "--resume", "--steps", 300,
+                 "--seed", 4) == 2                        # the run was started with --seed 3
+    err = capsys.readouterr().err
+    assert "--seed 4" in err and "(3)" in err
+    assert (her_run / "checkpoint.pt").read_bytes() == before
+
+
+def test_resume_accepts_the_seed_the_run_was_started_with(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train("--algo", "her", "--out", out, "--seed", 3, *TINY_HER) == 0
+    capsys.readouterr()
+    assert train("--algo", "her", "--out", out, "--resume", "--seed", 3, "--steps", 300) == 0
+    assert capsys.readouterr().err.startswith(f"resuming {out} at cycle 2 (200 steps")
+    assert load_file(out / "checkpoint.pt")["steps"] == 300
 
 
 def test_a_resumed_run_says_so_first_and_accumulates_steps_and_time(tmp_path, capsys):
@@ -82,6 +97,7 @@ def test_a_resumed_run_says_so_first_and_accumulates_steps_and_time(tmp_path, ca
     assert len(state["commands"]) == 2 and "--resume" in state["commands"][1]["argv"]
     assert [int(r["steps"]) for r in rows(out / "eval.csv")] == [100, 200, 300]
     assert load_policy(out).info["steps"] == 300
+    assert load_policy(out / "checkpoint.pt").info["steps"] == 300
 
 
 def test_export_chooses_among_the_snapshots_on_held_out_seeds(her_run, tmp_path):
@@ -94,6 +110,12 @@ def test_export_chooses_among_the_snapshots_on_held_out_seeds(her_run, tmp_path)
     assert record["refined_seeds"] == [50, 53] and record["export_command"] == "test"
     assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
     assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
+
+
+def test_export_with_max_snapshots_chooses_among_that_many_snapshots(her_run, tmp_path):
+    record = export(her_run, tmp_path / "top", episodes=2, select_seed_start=50, max_snapshots=1,
+                    refine_episodes=2)
+    assert len([n for n in record["selection"] if n.startswith("snapshots/")]) == 1
 
 
 def test_the_first_checkpoint_is_written_before_the_first_round(tmp_path, monkeypatch, capsys):
@@ -189,26 +211,31 @@ def test_a_checkpoint_that_is_a_folder_gets_the_same_answer_both_ways(tmp_path, 
     assert (out / "checkpoint.pt").is_dir()
 
 
-def test_bad_arguments_and_bad_checkpoints_are_named(tmp_path, capsys):
-    assert train("--algo", "her", "--out", tmp_path / "a", "--steps", 0) == 2
-    assert "--steps must be positive" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "a", "--iterations", 10) == 2
-    assert "not of --algo her" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "b", "--steps", 10, "--resume") == 2
-    assert "no checkpoint" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "c", "--steps", 10, "--gamma", 1.5) == 2
-    assert "gamma" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", tmp_path / "d", "--steps", 10, "--threads", 0) == 2
-    assert "--threads must be positive" in capsys.readouterr().err
-    assert train("--algo", "elite", "--out", tmp_path / "e", "--steps", 10,
-                 "--iterations", 2) == 2
-    assert "not both" in capsys.readouterr().err
+@pytest.mark.parametrize("words, message", [
+    (["--algo", "her", "--steps", 0], "--steps must be positive"),
+    (["--algo", "her", "--iterations", 10], "not of --algo her"),
+    (["--algo", "her", "--steps", 10, "--resume"], "no checkpoint"),
+    (["--algo", "her", "--steps", 10, "--gamma", 1.5], "gamma"),
+    (["--algo", "her", "--steps", 10, "--threads", 0], "--threads must be positive"),
+    (["--algo", "elite", "--steps", 10, "--iterations", 2], "not both"),
+], ids=["steps-0", "her-iterations", "resume-nothing", "gamma-1.5", "threads-0",
+        "steps-and-iterations"])
+def test_a_bad_option_is_refused_with_a_message_naming_it(tmp_path, capsys, words, message):
+    assert train(*words, "--out", tmp_path / "run") == 2
+    assert message in capsys.readouterr().err
+
+
+def test_resuming_from_a_truncated_checkpoint_is_refused_and_leaves_it_as_it_was(tmp_path,
+                                                                                  capsys):
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "checkpoint.pt").write_bytes(b"\x80\x04truncated")
     assert train("--algo", "her", "--out", broken, "--steps", 10, "--resume") == 2
     assert "cannot read" in capsys.readouterr().err
     assert (broken / "checkpoint.pt").read_bytes() == b"\x80\x04truncated"
+
+
+def test_an_out_that_is_a_file_is_refused(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert train("--algo", "her", "--out", tmp_path / "file", "--steps", 10) == 2
     assert "is a file" in capsys.readouterr().err
@@ -257,28 +284,47 @@ def iteration_rows(out):
                                "buffer", "loss")} for r in rows(out / "iterations.csv")]
 
 
-def test_elite_resume_continues_exactly_and_forget_drops_buffer_and_adam(tmp_path,
-                                                                         monkeypatch):
+ELITE_WORDS = ["--algo", "elite", *TINY_ELITE, "--random-iterations", 0,
+               "--elite-fraction", 0.5]
+
+
+def _every_trajectory_elite(monkeypatch):
+    """20-step random trajectories never reach the goal: count every one as elite here, so
+    that the buffer and Adam have something to carry or to lose."""
     from rlcourse.deep import elite
 
-    # 20-step random trajectories never reach the goal: count every one as elite here,
-    # so that the buffer and Adam have something to carry or to lose
     select = elite.select_elite
     monkeypatch.setattr(elite, "select_elite",
                         lambda returns, fraction, min_return: select(returns, fraction, -np.inf))
-    words = ["--algo", "elite", *TINY_ELITE, "--random-iterations", 0, "--elite-fraction", 0.5]
-    straight = tmp_path / "straight"
-    assert train(*words, "--out", straight, "--iterations", 4) == 0
+
+
+@pytest.fixture(scope="module")
+def straight_elite_run(tmp_path_factory):
+    """Four elite iterations in one go: what a resumed run is compared with."""
+    straight = tmp_path_factory.mktemp("elite") / "straight"
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        _every_trajectory_elite(monkeypatch)
+        assert train(*ELITE_WORDS, "--out", straight, "--iterations", 4) == 0
+    return straight
+
+
+def test_an_elite_run_resumed_halfway_is_the_same_run(straight_elite_run, tmp_path, monkeypatch):
+    _every_trajectory_elite(monkeypatch)
     pieces = tmp_path / "pieces"
-    assert train(*words, "--out", pieces, "--iterations", 2) == 0
+    assert train(*ELITE_WORDS, "--out", pieces, "--iterations", 2) == 0
     assert train("--algo", "elite", "--out", pieces, "--resume", "--iterations", 4) == 0
-    assert iteration_rows(pieces) == iteration_rows(straight)      # --resume: the same run
-    a = load_file(straight / "checkpoint.pt")["agent"]
+    assert iteration_rows(pieces) == iteration_rows(straight_elite_run)
+    a = load_file(straight_elite_run / "checkpoint.pt")["agent"]
     b = load_file(pieces / "checkpoint.pt")["agent"]
     for name, value in a["policy"].items():
         np.testing.assert_array_equal(value.numpy(), b["policy"][name].numpy())
+
+
+def test_forget_on_resume_drops_the_buffer_and_adam_and_is_recorded(straight_elite_run,
+                                                                    tmp_path, monkeypatch):
+    _every_trajectory_elite(monkeypatch)
     forgot = tmp_path / "forgot"
-    assert train(*words, "--out", forgot, "--iterations", 2) == 0
+    assert train(*ELITE_WORDS, "--out", forgot, "--iterations", 2) == 0
     kept_before = len(load_file(forgot / "checkpoint.pt")["agent"]["buffer"]["items"])
     assert train("--algo", "elite", "--out", forgot, "--resume", "--forget-on-resume",
                  "--iterations", 3) == 0
@@ -287,8 +333,8 @@ def test_elite_resume_continues_exactly_and_forget_drops_buffer_and_adam(tmp_pat
     assert state["commands"][1]["forget_on_resume"]
     # the buffer restarted from empty: iteration 3 holds only what iteration 3 kept
     assert kept_before > int(after["elite"]) and int(after["buffer"]) == int(after["elite"])
-    assert iteration_rows(forgot)[:2] == iteration_rows(straight)[:2]
-    assert iteration_rows(forgot)[2] != iteration_rows(straight)[2]
+    assert iteration_rows(forgot)[:2] == iteration_rows(straight_elite_run)[:2]
+    assert iteration_rows(forgot)[2] != iteration_rows(straight_elite_run)[2]
 
 
 def test_export_command_publishes_an_elite_runs_record_from_its_checkpoint(tmp_path, capsys):

@@ -118,9 +118,6 @@ def validate(args):
         value = getattr(args, name, None)
         if value is not None and not 0.0 <= value <= 1.0:
             raise UsageError(f"{flag(name)} must lie in [0, 1], got {value}")
-    if args.resume and args.seed is not None:
-        raise UsageError("--seed applies to a fresh run; a resumed run keeps its seed "
-                         "(leave --seed out)")
     if getattr(args, "forget_on_resume", False) and not args.resume:
         raise UsageError("--forget-on-resume only applies with --resume")
     out = Path(args.out)

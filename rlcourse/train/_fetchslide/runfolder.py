@@ -93,6 +93,9 @@ def restore(args, out, algo, options, config_class, agent_class, what):
     if algo == "elite":     # runs from before T was an option ran 50-step trajectories
         state["config"].setdefault("max_episode_steps", EPISODE_STEPS)
     check_resume_options(args, options, state["config"])
+    if getattr(args, "seed", None) is not None and args.seed != state["seed"]:
+        raise UsageError(f"--seed {args.seed} differs from the seed of the run being resumed "
+                         f"({state['seed']}): leave --seed out, or give the same one")
     try:
         config = config_class(**state["config"])
     except TypeError as error:
