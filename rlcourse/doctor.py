@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
+from rlcourse import headless
+
 CONSTRAINTS = Path(__file__).resolve().parent.parent / "constraints.txt"
 
 PACKAGES = ["numpy", "torch", "gymnasium", "gymnasium_robotics", "mujoco", "matplotlib",
@@ -44,6 +46,19 @@ class Report:
                 lines.append(f"         fix: {hint}")
         lines += ["", "All checks passed." if self.ok else "Some checks failed: see the fixes above."]
         return "\n".join(lines)
+
+
+#: The packages whose import fails when MUJOCO_GL holds a value MuJoCo does not know.
+NEEDS_MUJOCO_GL = ("mujoco", "gymnasium_robotics")
+_DISTRIBUTIONS = {"gymnasium_robotics": "gymnasium-robotics"}
+
+
+def _installed(module_name) -> str:
+    """The installed distribution's version, read without importing it, or "missing"."""
+    try:
+        return metadata.version(_DISTRIBUTIONS.get(module_name, module_name))
+    except metadata.PackageNotFoundError:
+        return "missing"
 
 
 def _version(module_name):
@@ -77,12 +92,23 @@ def doctor(render: bool = True) -> Report:
     import rlcourse  # noqa: F401  (chooses the headless backend before MuJoCo is imported)
 
     report = Report()
+    gl_problem = headless.mujoco_gl_problem()
+    blocked = headless.mujoco_refuses_import()
     for name in PACKAGES:
+        if blocked and name in NEEDS_MUJOCO_GL:
+            # importing would only repeat MuJoCo's complaint about MUJOCO_GL
+            report.versions[name] = f"{_installed(name)} (not imported: MUJOCO_GL is invalid)"
+            continue
         version, error = _version(name)
-        report.versions[name] = version or "missing"
+        report.versions[name] = version or _installed(name)
         if error:
             report.add(f"import {name}", False, error,
-                       'run `pip install -e ".[dev]"` in the course folder')
+                       'run `pip install -e ".[dev]"` in the course folder'
+                       if report.versions[name] == "missing" else
+                       headless.MUJOCO_GL_FIX if "MUJOCO_GL" in error else
+                       f"{name} is installed but does not import: see the error; "
+                       'reinstall it with `pip install --force-reinstall -e ".[dev]"` if the '
+                       "error names a file of the package")
     if CONSTRAINTS.is_file():  # a checkout (pip install -e); an installed wheel has none
         differ = untested_versions()
         report.add("versions CI tested", True,
@@ -92,12 +118,23 @@ def doctor(render: bool = True) -> Report:
                    + (", ..." if len(differ) > 4 else "") + "): the course works, some stored "
                    "outputs may differ in the last digits; python3 tools/setup.py installs "
                    "CI's versions")
-    mujoco_version = report.versions.get("mujoco", "missing")
-    if mujoco_version not in ("missing", "unknown"):
-        major_minor = tuple(int(part) for part in mujoco_version.split(".")[:2])
+    mujoco_version = _installed("mujoco")
+    if mujoco_version != "missing":
+        major_minor = tuple(int(part) for part in re.findall(r"\d+", mujoco_version)[:2])
         report.add("mujoco version", (3, 3) <= major_minor < (3, 12), mujoco_version,
                    "gymnasium-robotics 1.4.2 needs mujoco 3.3-3.11: pip install 'mujoco>=3.3,<3.12'")
-    report.add("MUJOCO_GL", True, os.environ.get("MUJOCO_GL", "default (a display is available)"))
+    if gl_problem:
+        fix = headless.MUJOCO_GL_FIX
+        if blocked:
+            report.add("MUJOCO_GL", False, f"{os.environ['MUJOCO_GL']!r}: MuJoCo refuses to "
+                       "import with it (FetchSlide and rendering not checked)", fix)
+            return report
+        report.add("MUJOCO_GL", False, f"{os.environ['MUJOCO_GL']!r}: Gymnasium cannot render "
+                   "MuJoCo frames with it", fix)
+        render = False
+    else:
+        report.add("MUJOCO_GL", True,
+                   os.environ.get("MUJOCO_GL", "default (a display is available)"))
     try:
         from rlcourse.fetchslide import make_env
 

@@ -7,7 +7,45 @@ available and the user has not chosen a backend, and only before MuJoCo is impor
 """
 
 import os
+import platform
 import sys
+
+#: The values of ``MUJOCO_GL`` that Gymnasium's MuJoCo renderer takes (exactly these, in
+#: lower case; gymnasium/envs/mujoco/mujoco_rendering.py), and what each one does.
+MUJOCO_GL_BACKENDS = {
+    "egl": "off-screen, no display needed",
+    "osmesa": "off-screen in software, slower",
+    "glfw": "a window on a display",
+}
+MUJOCO_GL_FIX = ("set MUJOCO_GL to one of " + ", ".join(
+    f"{name} ({what})" for name, what in MUJOCO_GL_BACKENDS.items())
+    + ", e.g. `export MUJOCO_GL=egl`, or unset it (`unset MUJOCO_GL`)")
+# What `import mujoco` itself accepts (mujoco/rendering/classic/gl_context.py, lower-cased):
+# any other value makes the import raise a RuntimeError that looks like a broken install.
+_MUJOCO_IMPORTS_WITH = ("", "enable", "enabled", "on", "true", "1", "glfw",
+                        "disable", "disabled", "off", "false", "0")
+_MUJOCO_IMPORTS_WITH_ON = {"Linux": ("glx", "egl", "osmesa"), "Windows": ("wgl",),
+                           "Darwin": ("cgl",)}
+
+
+def mujoco_gl_problem(value: str | None = None) -> str | None:
+    """What is wrong with ``MUJOCO_GL`` (`value`, default the environment's), or None.
+
+    One line naming the variable, its value and the values it takes.
+    """
+    value = os.environ.get("MUJOCO_GL") if value is None else value
+    if value is None or value in MUJOCO_GL_BACKENDS:
+        return None
+    return f"MUJOCO_GL={value!r} is not a rendering backend the course can use: {MUJOCO_GL_FIX}"
+
+
+def mujoco_refuses_import(value: str | None = None) -> bool:
+    """True when ``import mujoco`` raises because of ``MUJOCO_GL`` (`value`)."""
+    value = os.environ.get("MUJOCO_GL") if value is None else value
+    if value is None:
+        return False
+    allowed = (*_MUJOCO_IMPORTS_WITH, *_MUJOCO_IMPORTS_WITH_ON.get(platform.system(), ()))
+    return value.lower().strip() not in allowed
 
 
 def has_display() -> bool:
