@@ -9,33 +9,7 @@ from rlcourse import bandits
 from rlcourse.bandits import (UCB, UCB1, BernoulliTestbed, BernoulliThompson, EpsilonGreedy,
                               EpsilonGreedyAgent, GaussianTestbed, GaussianThompson,
                               GradientBandit, MultiArmedBandit, ThompsonSamplingAgent,
-                              UCB1Agent, argmax_random_ties, play, simulate)
-
-
-# --- argmax with random ties --------------------------------------------------------------
-
-def test_argmax_breaks_ties_uniformly_and_only_among_maxima():
-    rng = np.random.default_rng(0)
-    picks = [argmax_random_ties(np.array([1.0, 3.0, 0.0, 3.0, 3.0]), rng) for _ in range(3000)]
-    counts = np.bincount(picks, minlength=5)
-    assert counts[0] == counts[2] == 0
-    assert np.allclose(counts[[1, 3, 4]] / 3000, 1 / 3, atol=0.03)
-    assert isinstance(picks[0], int)
-
-
-def test_argmax_rows_match_numpy_without_ties_and_spread_with_ties():
-    rng = np.random.default_rng(1)
-    values = rng.normal(size=(500, 7))
-    assert np.array_equal(argmax_random_ties(values, rng), values.argmax(axis=1))
-    zeros = np.zeros((4000, 4))
-    counts = np.bincount(argmax_random_ties(zeros, rng), minlength=4)
-    assert np.allclose(counts / 4000, 0.25, atol=0.03)
-
-
-def test_argmax_treats_infinities_as_tied_maxima():
-    rng = np.random.default_rng(2)
-    picks = {argmax_random_ties(np.array([np.inf, 5.0, np.inf]), rng) for _ in range(200)}
-    assert picks == {0, 2}
+                              UCB1Agent, play, simulate)
 
 
 # --- testbeds and simulate ----------------------------------------------------------------
@@ -270,20 +244,25 @@ def test_ucb1_agent_tries_each_arm_once_then_uses_the_bound():
 # --- bad input --------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("make, match", [
-    (lambda: EpsilonGreedy(epsilon=1.5), "epsilon must be a probability"),
+    (lambda: EpsilonGreedy(epsilon=1.5), r"epsilon must be a number in \[0, 1\]"),
     (lambda: EpsilonGreedy(alpha=0.0), "alpha must be in"),
     (lambda: UCB(c=-1), "c must be >= 0"),
     (lambda: GradientBandit(alpha=0), "alpha must be positive"),
     (lambda: BernoulliThompson(prior_a=0), "prior_a > 0"),
     (lambda: GaussianThompson(prior_std=0), "must be positive"),
-    (lambda: GaussianTestbed(k=0), "k must be a positive whole number"),
-    (lambda: BernoulliTestbed(runs=2.5), "runs must be a positive whole number"),
+    (lambda: GaussianTestbed(k=0), "k must be an integer >= 1"),
+    (lambda: BernoulliTestbed(runs=0), "runs must be an integer >= 1"),
     (lambda: simulate(UCB(), GaussianTestbed(runs=2), steps=0), "steps must be"),
-    (lambda: EpsilonGreedyAgent(3, eps=-0.1), "eps must be a probability"),
+    (lambda: EpsilonGreedyAgent(3, eps=-0.1), r"eps must be a number in \[0, 1\]"),
 ])
 def test_bad_arguments_raise_clear_errors(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_a_fractional_count_is_refused_as_the_wrong_type():
+    with pytest.raises(TypeError, match="runs must be an integer"):
+        BernoulliTestbed(runs=2.5)
 
 
 def test_simulate_refuses_a_single_run_agent_and_says_what_to_use():

@@ -4,52 +4,22 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from rlcourse import policies
 from rlcourse import tabular as tb
 
 
-# --- acting ---------------------------------------------------------------------------------------
-
-def test_greedy_action_breaks_ties_at_random_and_is_exact_otherwise():
-    rng = np.random.default_rng(0)
-    chosen = {tb.greedy_action(np.array([1.0, 3.0, 3.0, 0.0, 3.0]), rng) for _ in range(200)}
-    assert chosen == {1, 2, 4}
-    assert all(tb.greedy_action(np.array([0.0, 0.5, 2.0, 1.0]), rng) == 2 for _ in range(50))
-
-
-def test_epsilon_greedy_frequencies():
-    rng = np.random.default_rng(1)
-    q = np.array([0.0, 1.0, 0.5, 0.2])
-    assert all(tb.epsilon_greedy(q, 0.0, rng) == 1 for _ in range(100))
-    counts = np.bincount([tb.epsilon_greedy(q, 0.4, rng) for _ in range(20_000)], minlength=4)
-    expected = tb.epsilon_greedy_probabilities(q, 0.4)
-    np.testing.assert_allclose(expected, [0.1, 0.7, 0.1, 0.1])
-    np.testing.assert_allclose(counts / counts.sum(), expected, atol=0.015)
-    with pytest.raises(ValueError, match="epsilon"):
-        tb.epsilon_greedy(q, 1.5, rng)
-
-
-def test_epsilon_greedy_probabilities_share_the_greedy_mass_among_ties():
-    p = tb.epsilon_greedy_probabilities([2.0, 2.0, 0.0], 0.3)
-    np.testing.assert_allclose(p, [0.1 + 0.35, 0.1 + 0.35, 0.1])
-
+# --- the greedy policy of a table ------------------------------------------------------------
 
 def test_greedy_policy():
     Q = np.array([[0.0, 1.0], [2.0, 2.0], [-1.0, -3.0]])
-    np.testing.assert_array_equal(tb.greedy_policy(Q), [1, 0, 0])
+    np.testing.assert_array_equal(tb.greedy_policy(Q), [1, 0, 0])  # ties: the lowest action
+    result = tb.ControlResult(Q, np.zeros(1), np.zeros(1, dtype=int), np.zeros(1, dtype=bool))
+    np.testing.assert_array_equal(result.policy, [1, 0, 0])
     with pytest.raises(ValueError, match="states, actions"):
         tb.greedy_policy(np.zeros(3))
 
 
-def test_schedules():
-    lin = tb.linear_schedule(1.0, 0.1, 10)
-    assert lin(0) == 1.0 and lin(5) == pytest.approx(0.55) and lin(10) == lin(99) == pytest.approx(0.1)
-    exp = tb.exponential_schedule(1.0, 0.05, 0.5)
-    assert exp(1) == 0.5 and exp(10) == 0.05
-    assert tb.constant_schedule(0.3)(7) == 0.3
-    harmonic = tb.harmonic_schedule(100)
-    assert harmonic(0) == 1.0 and harmonic(100) == 0.5 and harmonic(10**6) > 0
-    with pytest.raises(ValueError):
-        tb.linear_schedule(1, 0, 0)
+def test_control_refuses_a_step_size_that_is_neither_a_number_nor_a_schedule():
     with pytest.raises(TypeError, match="alpha"):
         tb.q_learning(gym.make("FrozenLake-v1"), 1, alpha="fast")
 
@@ -86,7 +56,7 @@ def test_sarsa_and_expected_sarsa_updates():
     assert Q2[0, 0] == pytest.approx(0.1 * 4.0 + 0.9 * 7.0)
     Q5 = np.array([[0.0, 0.0, 0.0], [1.0, 3.0, 3.0]])  # tied greedy actions share 1 - epsilon
     tb.expected_sarsa_update(Q5, 0, 0, 0.0, 1, False, 1.0, 1.0, epsilon=0.3)
-    pi = tb.epsilon_greedy_probabilities(Q5[1], 0.3)
+    pi = policies.epsilon_greedy_probabilities(Q5[1], 0.3)
     assert Q5[0, 0] == pytest.approx(pi @ Q5[1]) and Q5[0, 0] == pytest.approx(0.1 + 0.9 * 3)
     Q3 = Q2.copy(); Q4 = Q2.copy()  # epsilon = 0: expected SARSA is Q-learning
     tb.expected_sarsa_update(Q3, 1, 0, 1.0, 2, False, 0.5, 0.9, epsilon=0.0)
@@ -245,7 +215,7 @@ def test_mc_control_finds_the_optimal_policy_of_a_slippery_3x3_world():
     live = ~model.terminal
     assert np.all(np.isclose(optimal.Q[states, result.policy], optimal.V)[live])
     # it learns the values of the epsilon-soft policy it follows, not q*
-    soft = np.array([tb.epsilon_greedy_probabilities(q, 0.2) for q in result.Q])
+    soft = np.array([policies.epsilon_greedy_probabilities(q, 0.2) for q in result.Q])
     q_soft = dp.exact_policy_evaluation(model, soft, 0.9).Q
     start = int(np.flatnonzero(model.initial)[0])
     best = result.policy[start]
@@ -359,7 +329,7 @@ def reference_q_learning(env, n_episodes, alpha, gamma, epsilon, seed):
     for episode in range(n_episodes):
         state, _ = env.reset(seed=seed if episode == 0 else None)
         while True:
-            action = tb.epsilon_greedy(Q[state], epsilon, rng)
+            action = policies.epsilon_greedy(Q[state], epsilon, rng)
             next_state, reward, terminated, truncated, _ = env.step(action)
             target = reward if terminated else reward + gamma * Q[next_state].max()
             Q[state, action] += alpha * (target - Q[state, action])
@@ -467,17 +437,20 @@ def test_grid_plots_draw_and_check_their_input():
     import matplotlib.pyplot as plt
 
     from rlcourse.plotting import tabular as grid_plots
+    from rlcourse.plotting.grids import plot_policy
 
     env = gym.make("FrozenLake-v1")
     fig, axes = plt.subplots(1, 3)
-    grid_plots.plot_policy(axes[0], env.unwrapped.desc, np.zeros(16, dtype=int))
+    plot_policy(axes[0], np.zeros(16, dtype=int), (4, 4), desc=env.unwrapped.desc)
     heat = grid_plots.plot_q_heatmap(axes[1], ["SFFF", "FHFH", "FFFH", "HFFG"],
                                      np.random.default_rng(0).random((16, 4)))
     assert heat.get_array().shape == (64,)
     grid_plots.draw_map(axes[2], grid_plots.cliff_map())
     grid_plots.plot_path(axes[2], [36, 24, 25], 12, label="path")
-    with pytest.raises(ValueError, match="one action"):
-        grid_plots.plot_policy(axes[0], env.unwrapped.desc, np.zeros(5, dtype=int))
+    with pytest.raises(ValueError, match="does not fit"):
+        plot_policy(axes[0], np.zeros(5, dtype=int), (4, 4), desc=env.unwrapped.desc)
+    with pytest.raises(ValueError, match="give the map's shape"):
+        plot_policy(axes[0], np.zeros(16, dtype=int), (2, 8), desc=env.unwrapped.desc)
     with pytest.raises(ValueError, match="actions must name"):
         grid_plots.plot_q_heatmap(axes[1], env.unwrapped.desc, np.zeros((16, 4)),
                                   actions=("left", "down", "right"))

@@ -69,13 +69,16 @@ def plot_values(ax, values, shape=None, title="state values", fmt="{:.1f}", mask
 
 
 def plot_policy(ax, policy, shape, deltas=FROZENLAKE_DELTAS, mask=None, title="policy",
-                values=None, colour="black", tol=1e-9, colorbar_label="value"):
-    """Arrows of `policy` on a `shape` grid (with an optional value heatmap below them).
+                values=None, colour="black", tol=1e-9, colorbar_label="value", desc=None):
+    """Arrows of `policy` on a `shape` grid, over a value heatmap (`values`), a map of
+    tiles (`desc`, e.g. ``env.unwrapped.desc``: FrozenLake's S/F/H/G, `tabular.cliff_map`)
+    or plain cells.
 
     `policy` is (S,) action indices or (S, A) probabilities; for a stochastic policy every
     action within `tol` of the most probable one gets an arrow, so ties show as several
-    arrows. `deltas[a]` is the (row, column) move of action a; cells where `mask` is True
-    (terminal states, walls) get no arrow.
+    arrows. `deltas[a]` is the (row, column) move of action a (`FROZENLAKE_DELTAS`,
+    `CLIFFWALKING_DELTAS`); cells where `mask` is True (terminal states, walls) and, on a
+    map, the H, G and C tiles get no arrow.
     """
     policy = np.asarray(policy)
     S = shape[0] * shape[1]
@@ -88,7 +91,16 @@ def plot_policy(ax, policy, shape, deltas=FROZENLAKE_DELTAS, mask=None, title="p
     else:
         chosen = policy >= policy.max(axis=1, keepdims=True) - tol
     mask = np.zeros(S, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).ravel()
-    if values is not None:  # numbers in the upper part of each cell, arrows below
+    if desc is not None:
+        from rlcourse.plotting.tabular import draw_map, lake_map
+
+        tiles = lake_map(desc)
+        if tiles.shape != tuple(shape):
+            raise ValueError(f"the map is {tiles.shape[0]} x {tiles.shape[1]}, the grid "
+                             f"{shape[0]} x {shape[1]}: give the map's shape")
+        mask = mask | np.isin(tiles.ravel(), ["H", "G", "C"])
+        draw_map(ax, tiles, title)
+    elif values is not None:  # numbers in the upper part of each cell, arrows below
         plot_values(ax, values, shape, title=title, mask=None, text_dy=-0.28,
                     colorbar_label=colorbar_label)
     else:

@@ -1,4 +1,7 @@
-"""Pictures of tabular methods on grid maps: the map, policy arrows, Q-value heatmaps, paths.
+"""Pictures of tabular methods on grid maps: the map, Q-value heatmaps, paths.
+
+Policy arrows, on a map or a value heatmap, are `rlcourse.plotting.grids.plot_policy`
+(``plot_policy(ax, policy, desc.shape, desc=desc)``).
 
 A grid environment numbers its states row by row (state = row * ncol + col, row 0 at the
 top), as FrozenLake and CliffWalking do. Action numberings differ between environments, so
@@ -83,31 +86,6 @@ def draw_map(ax, grid, title=None, letters=True):
     ax.set_ylabel("row")
     if title:
         ax.set_title(title)
-    return ax
-
-
-def plot_policy(ax, grid, policy, actions=FROZENLAKE_ACTIONS, title="Greedy policy",
-                skip=None, color="black"):
-    """Arrows of a deterministic policy (one action per state) on top of the map.
-
-    States whose tile is H, G or C (terminal or cliff), or listed in `skip`, get no arrow.
-    """
-    grid = _as_grid(grid)
-    policy = np.asarray(policy)
-    nrow, ncol = grid.shape
-    if policy.shape != (nrow * ncol,):
-        raise ValueError(f"policy must hold one action for each of the {nrow * ncol} cells, "
-                         f"got shape {policy.shape}")
-    names = _action_names(actions, max(len(actions), int(policy.max()) + 1))
-    draw_map(ax, grid, title)
-    skip = set(skip or ())
-    for s, a in enumerate(policy):
-        r, c = divmod(s, ncol)
-        if grid[r, c] in ("H", "G", "C") or s in skip:
-            continue
-        dx, dy = _DIRECTIONS[names[int(a)]]
-        ax.annotate("", xy=(c + 0.3 * dx, r + 0.3 * dy), xytext=(c - 0.3 * dx, r - 0.3 * dy),
-                    arrowprops=dict(arrowstyle="-|>", color=color, lw=1.5))
     return ax
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from rlcourse import tabular
+from rlcourse import policies, tabular
 
 
 # --- q_learning_update -------------------------------------------------------------------------
@@ -78,7 +78,7 @@ def _loop(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
     if first_alpha_only:
         alphas[:] = alphas[0]
     Q = np.full((env.observation_space.n, env.action_space.n), float(initial_value))
-    act = act or tabular.epsilon_greedy
+    act = act or policies.epsilon_greedy
     for episode in range(n_episodes):
         state, _ = env.reset(seed=seed if (episode == 0 or reseed) else None)
         while True:
@@ -107,7 +107,7 @@ def loop_right(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
         s = env.reset(seed=seed if k == 0 else None)[0]
         done = False
         while not done:
-            a = tabular.epsilon_greedy(Q[s], e_k, rng)
+            a = policies.epsilon_greedy(Q[s], e_k, rng)
             s2, r, term, trunc, _ = env.step(a)
             stop = term and not bootstrap_terminal
             Q[s, a] += a_k * (r + (0.0 if stop else gamma * Q[s2].max()) - Q[s, a])
@@ -163,7 +163,7 @@ def loop_never_truncates(env, n_episodes, alpha, gamma, epsilon, seed, initial_v
     for episode in range(n_episodes):
         state, _ = env.reset(seed=seed if episode == 0 else None)
         for _ in range(1000):
-            action = tabular.epsilon_greedy(Q[state], epsilons[episode], rng)
+            action = policies.epsilon_greedy(Q[state], epsilons[episode], rng)
             next_state, reward, terminated, truncated, _ = env.step(action)
             _update(Q, state, action, reward, next_state, terminated and not bootstrap_terminal,
                     alphas[episode], gamma)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from rlcourse import tabular
+from rlcourse import policies, tabular
 
 
 # --- expected_sarsa_update ---------------------------------------------------------------------
@@ -81,18 +81,18 @@ def _control(env, method, n_episodes, alpha, gamma, epsilon, seed, initial_value
     returns = np.zeros(n_episodes)
     for episode in range(n_episodes):
         state, _ = env.reset(seed=seed if episode == 0 else None)
-        action = tabular.epsilon_greedy(Q[state], epsilon, rng)
+        action = policies.epsilon_greedy(Q[state], epsilon, rng)
         t = 0
         while True:
             if resample:  # chooses again instead of taking the action it bootstrapped from
-                action = tabular.epsilon_greedy(Q[state], epsilon, rng)
+                action = policies.epsilon_greedy(Q[state], epsilon, rng)
             next_state, reward, terminated, truncated, _ = env.step(action)
             end = terminated or (truncation_ends and truncated)
             if not (skip_last_reward and (terminated or truncated)):
                 returns[episode] += reward * (gamma ** t if returns_discounted else 1.0)
             t += 1
             if terminal_action or not terminated:
-                next_action = tabular.epsilon_greedy(Q[next_state], epsilon, rng)
+                next_action = policies.epsilon_greedy(Q[next_state], epsilon, rng)
             else:
                 next_action = None
             if method == "sarsa" or (method == "q_learning" and q_uses_sarsa):
@@ -126,12 +126,12 @@ def control_right(env, method, n_episodes, alpha, gamma, epsilon, seed, initial_
     totals = []
     for k in range(n_episodes):
         s = env.reset(seed=seed if k == 0 else None)[0]
-        a = tabular.epsilon_greedy(Q[s], epsilon, rng)
+        a = policies.epsilon_greedy(Q[s], epsilon, rng)
         total, done = 0.0, False
         while not done:
             s2, r, term, trunc, _ = env.step(a)
             total += r
-            a2 = tabular.epsilon_greedy(Q[s2], epsilon, rng) if not term else None
+            a2 = policies.epsilon_greedy(Q[s2], epsilon, rng) if not term else None
             if method == "q_learning":
                 tabular.q_learning_update(Q, s, a, r, s2, term, alpha, gamma)
             else:

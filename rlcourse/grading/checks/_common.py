@@ -1,5 +1,6 @@
 """Helpers that several exercises' checks share: numbers and arrays in the student's terms,
-and the greedy CartPole evaluation that exercises 08 and 10 score a trained policy by."""
+the stopping rule of sweeps (exercises 02 and 03) and the greedy CartPole evaluation that
+exercises 08 and 10 score a trained policy by."""
 
 import numpy as np
 
@@ -36,6 +37,22 @@ def expect_close_first(actual, expected, what, atol=1e-8, rtol=1e-6, index_name=
                           f"{plain_number(actual[tuple(w)])}" for w in where)
         more = f" (and {int(bad.sum()) - len(where)} more)" if bad.sum() > len(where) else ""
         expect(False, f"{what}: {shown}{more}")
+
+
+def expect_stopped_by_theta(values, target, name, gamma, theta):
+    """CheckFailed unless sweeps stopped by `theta` left `values` near `target` (v_pi or
+    v*, called `name`) but not on it: within gamma theta / (1 - gamma), not to 1e-6."""
+    error = float(np.max(np.abs(np.asarray(values, dtype=float) - target)))
+    bound = gamma * theta / (1 - gamma)
+    theta_, gamma_ = plain_number(theta), plain_number(gamma)
+    expect(error > 1e-6, f"with theta = {theta_} and gamma = {gamma_} the sweeps should stop "
+           f"as soon as no value changes by {theta_} or more, still some distance from "
+           f"{name}; your values equal {name} to {plain_number(error)}: does your loop stop "
+           "when the largest change of a sweep is below theta?")
+    expect(error <= bound + 1e-9, f"with theta = {theta_} and gamma = {gamma_} the values at "
+           f"the stop are within gamma theta / (1 - gamma) = {plain_number(bound)} of {name}, "
+           f"but yours are {plain_number(error)} away: keep sweeping until the largest change "
+           "of a sweep is below theta")
 
 
 def greedy_cartpole_returns(policy, seeds):

@@ -30,13 +30,13 @@ from rlcourse import bandits
 from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("01_bandits", "Multi-armed bandits")
-EXERCISE.library_equivalents("01.epsilon_greedy", "rlcourse.bandits.argmax_random_ties",
-                             "rlcourse.bandits.EpsilonGreedy.act",
+EXERCISE.library_equivalents("01.epsilon_greedy", "rlcourse.policies.epsilon_greedy",
+                             "rlcourse.policies.greedy", "rlcourse.bandits.EpsilonGreedy.act",
                              "rlcourse.bandits.EpsilonGreedyAgent.select_arm")
 EXERCISE.library_equivalents("01.update_estimate", "rlcourse.bandits.EpsilonGreedy.update",
                              "rlcourse.bandits.EpsilonGreedyAgent.update")
-EXERCISE.library_equivalents("01.ucb_scores", "rlcourse.bandits.UCB.act",
-                             "rlcourse.bandits.UCB1Agent.select_arm")
+EXERCISE.library_equivalents("01.ucb_scores", "rlcourse.policies.ucb",
+                             "rlcourse.bandits.UCB.act", "rlcourse.bandits.UCB1Agent.select_arm")
 EXERCISE.library_equivalents("01.thompson_step", "rlcourse.bandits.BernoulliThompson.act",
                              "rlcourse.bandits.ThompsonSamplingAgent.select_arm")
 EXERCISE.library_equivalents("01.run_testbed", "rlcourse.bandits.simulate",

@@ -23,7 +23,8 @@ import numpy as np
 
 from rlcourse import dp
 from rlcourse.envs.gridworld import sutton_barto_4x4
-from rlcourse.grading.checks._common import expect_close_first, plain_number
+from rlcourse.grading.checks._common import (expect_close_first, expect_stopped_by_theta,
+                                            plain_number)
 from rlcourse.grading.core import Exercise, expect
 from rlcourse.mdp import TabularMDP
 
@@ -56,7 +57,11 @@ def two_state():
 
 
 def random_mdp(seed, S=7, A=3, n_terminal=2):
-    """A random MDP with terminal states (their rows are self-loops) and a random policy."""
+    """A random MDP with `n_terminal` terminal states and a random policy.
+
+    The terminal states' rows of P are as random as the others: a terminal state is worth 0
+    because it is flagged ``terminal`` (v(terminal) = 0 by definition), whatever its row says.
+    """
     rng = np.random.default_rng(seed)
     P = rng.random((S, A, S)) ** 3
     P /= P.sum(axis=2, keepdims=True)
@@ -172,16 +177,7 @@ def evaluates_sutton_barto_figure_4_1(iterative_policy_evaluation):
 def _check_theta(iterative_policy_evaluation, mdp, pi, gamma, theta):
     exact = dp.exact_policy_evaluation(mdp, pi, gamma).V
     V = _ipe(iterative_policy_evaluation, mdp, pi, gamma, theta)
-    error = float(np.max(np.abs(V - exact)))
-    bound = gamma * theta / (1 - gamma)
-    expect(error > 1e-6, f"with theta = {_num(theta)} the sweeps should stop as soon as no "
-           f"value changes by {_num(theta)} or more, still some distance from v_pi; your "
-           f"values equal v_pi to {_num(error)}: does your loop stop when the largest change "
-           "of a sweep is below theta?")
-    expect(error <= bound + 1e-9, f"with theta = {_num(theta)} and gamma = {_num(gamma)} the "
-           f"values at the stop are within gamma theta / (1 - gamma) = {_num(bound)} of "
-           f"v_pi, but yours are {_num(error)} away: keep sweeping until the largest change "
-           "of a sweep is below theta")
+    expect_stopped_by_theta(V, exact, "v_pi", gamma, theta)
 
 
 @EXERCISE.check("02.iterative_policy_evaluation", points=1)

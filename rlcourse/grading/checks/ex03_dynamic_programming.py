@@ -26,7 +26,8 @@ import numpy as np
 from rlcourse import dp
 from rlcourse.envs import car_rental
 from rlcourse.envs.gridworld import sheet_3x3, sutton_barto_4x4
-from rlcourse.grading.checks._common import expect_close_first, plain_number
+from rlcourse.grading.checks._common import (expect_close_first, expect_stopped_by_theta,
+                                            plain_number)
 from rlcourse.grading.core import Exercise, expect
 from rlcourse.mdp import TabularMDP
 
@@ -235,16 +236,7 @@ def _check_stops(value_iteration, seed, gamma, theta):
     mdp = random_mdp(seed)
     optimal = dp.value_iteration(mdp, gamma, theta=1e-12).V
     V, _ = _run_value_iteration(value_iteration, mdp, gamma, theta)
-    error = float(np.max(np.abs(V - optimal)))
-    bound = gamma * theta / (1 - gamma)
-    expect(error > 1e-6, f"with theta = {_num(theta)} and gamma = {_num(gamma)} the sweeps "
-           f"should stop as soon as no value changes by {_num(theta)} or more, still some "
-           f"distance from v*; your V equals v* to {_num(error)}: does your loop stop when "
-           "the largest change of a sweep is below theta?")
-    expect(error <= bound + 1e-9, f"with theta = {_num(theta)} and gamma = {_num(gamma)} the "
-           f"values at the stop are within gamma theta / (1 - gamma) = {_num(bound)} of v*, "
-           f"but yours are {_num(error)} away: keep sweeping until the largest change of a "
-           "sweep is below theta")
+    expect_stopped_by_theta(V, optimal, "v*", gamma, theta)
 
 
 @EXERCISE.check("03.value_iteration", points=1)

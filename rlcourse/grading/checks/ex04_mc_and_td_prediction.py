@@ -24,7 +24,7 @@ from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_er
 from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("04_mc_and_td_prediction", "Monte Carlo and TD prediction")
-EXERCISE.library_equivalents("04.discounted_returns", "rlcourse.tabular._returns",
+EXERCISE.library_equivalents("04.discounted_returns", "rlcourse.tabular.discounted_returns",
                              "rlcourse.tabular.mc_errors")
 EXERCISE.library_equivalents("04.td0_update", "rlcourse.tabular.td0_update")
 EXERCISE.library_equivalents("04.predict", "rlcourse.tabular.td0_prediction",

@@ -7,7 +7,7 @@ The student writes
   next state is terminal;
 * ``q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value,
   bootstrap_terminal)``: S&B's Q-learning box end to end with their update and the
-  library's ``tabular.epsilon_greedy`` (written in exercise 01); ``alpha`` and ``epsilon``
+  library's ``policies.epsilon_greedy`` (written in exercise 01); ``alpha`` and ``epsilon``
   are numbers or one value per episode; ``bootstrap_terminal=True`` is the conversation's
   line (it passes ``terminated=False`` to the update);
 * ``greedy_return(env, Q, gamma)``: the discounted return of one greedy episode, which
@@ -21,7 +21,7 @@ terminal states changes nothing with Q0 = 0 and ruins learning with optimistic Q
 import gymnasium as gym
 import numpy as np
 
-from rlcourse import dp, mdp, tabular
+from rlcourse import dp, mdp, policies, tabular
 from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
                                               expect_table, number, random_steps)
 from rlcourse.grading.core import Exercise, expect
@@ -52,7 +52,7 @@ def _q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
     for episode in range(n_episodes):
         state, _ = env.reset(seed=seed if episode == 0 else None)
         while True:
-            action = tabular.epsilon_greedy(Q[state], epsilons[episode], rng)
+            action = policies.epsilon_greedy(Q[state], epsilons[episode], rng)
             next_state, reward, terminated, truncated, _ = env.step(action)
             _update(Q, state, action, reward, next_state,
                     False if bootstrap_terminal else terminated, alphas[episode], gamma)
@@ -128,7 +128,7 @@ def _same_table(q_learning, env_kwargs, n_episodes, alpha, gamma, epsilon, seed,
     expect_table(got, want, f"{what}: Q after {n_episodes} episodes with seed {seed}",
                  "With the same seed your loop must make the same random draws as S&B's box: "
                  "rng = np.random.default_rng(seed); env.reset(seed=seed) for the first "
-                 "episode only; in every step ONE call tabular.epsilon_greedy(Q[state], "
+                 "episode only; in every step ONE call policies.epsilon_greedy(Q[state], "
                  "epsilon, rng), then env.step, then your update with `terminated`; the "
                  "episode ends when terminated or truncated", atol=1e-9)
 

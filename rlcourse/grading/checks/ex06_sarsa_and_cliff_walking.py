@@ -19,7 +19,7 @@ SARSA above Q-learning too.
 import gymnasium as gym
 import numpy as np
 
-from rlcourse import tabular
+from rlcourse import policies, tabular
 from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
                                               expect_table, number, random_steps)
 from rlcourse.grading.core import Exercise, expect
@@ -54,11 +54,11 @@ def _td_control(env, method, n_episodes, alpha, gamma, epsilon, seed, initial_va
     returns = np.zeros(n_episodes)
     for episode in range(n_episodes):
         state, _ = env.reset(seed=seed if episode == 0 else None)
-        action = tabular.epsilon_greedy(Q[state], epsilon, rng)
+        action = policies.epsilon_greedy(Q[state], epsilon, rng)
         while True:
             next_state, reward, terminated, truncated, _ = env.step(action)
             returns[episode] += reward
-            next_action = None if terminated else tabular.epsilon_greedy(Q[next_state],
+            next_action = None if terminated else policies.epsilon_greedy(Q[next_state],
                                                                          epsilon, rng)
             if method == "sarsa":
                 target = reward if terminated else reward + gamma * Q[next_state, next_action]
@@ -141,7 +141,7 @@ def _run(td_control, env, method, n_episodes, alpha, gamma, epsilon, seed, initi
 
 PROTOCOL = ("With the same seed your loop must make the same random draws as S&B's SARSA box: "
             "rng = np.random.default_rng(seed); env.reset(seed=seed) for the first episode "
-            "only; tabular.epsilon_greedy(Q[state], epsilon, rng) once before the first step, "
+            "only; policies.epsilon_greedy(Q[state], epsilon, rng) once before the first step, "
             "then after each env.step once for the next action (None, and no draw, when "
             "terminated), BEFORE the update; then state, action = next_state, next_action")
 

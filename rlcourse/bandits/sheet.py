@@ -1,0 +1,121 @@
+"""The tutorial sheet's single-run bandit agents (question 1), fixed.
+
+`MultiArmedBandit`, `EpsilonGreedyAgent`, `UCB1Agent`, `ThompsonSamplingAgent` with
+``select_arm()`` / ``update(arm, reward)``, and `play`, the readable agent-bandit loop.
+They fix the sheet's bugs: ties in argmax are broken at random (`rlcourse.policies.greedy`;
+the sheet's ``np.argmax`` always picks the first of equal arms), and every random number
+comes from a seeded `numpy.random.Generator`, so a run can be repeated exactly. The
+vectorised agents of the testbed (`rlcourse.bandits.agents`) are the same methods for
+2000 runs at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rlcourse import validate
+from rlcourse.policies import epsilon_greedy, greedy, ucb
+
+__all__ = ["MultiArmedBandit", "EpsilonGreedyAgent", "UCB1Agent", "ThompsonSamplingAgent",
+           "play"]
+
+
+class MultiArmedBandit:
+    """The sheet's bandit: k arms paying 1 with probability probs[a] ~ Uniform(0, 1), else 0."""
+
+    def __init__(self, k: int, seed=None):
+        self.k = validate.positive_int("k", k)
+        self.rng = np.random.default_rng(seed)
+        self.probs = self.rng.random(self.k)
+
+    def pull(self, arm: int) -> int:
+        return int(self.rng.random() < self.probs[arm])
+
+
+class EpsilonGreedyAgent:
+    """The sheet's epsilon-greedy agent with sample averages (S&B section 2.4's box).
+
+    Fixed: ties in argmax broken at random, random numbers from a seeded generator.
+    """
+
+    def __init__(self, k: int, eps: float, seed=None):
+        self.k, self.eps = validate.positive_int("k", k), validate.probability("eps", eps)
+        self.rng = np.random.default_rng(seed)
+        self.counts = np.zeros(k)   # N(a), the sheet's self.c
+        self.values = np.zeros(k)   # Q(a), the sheet's self.v
+
+    def select_arm(self) -> int:
+        return epsilon_greedy(self.values, self.eps, self.rng)
+
+    def update(self, arm: int, reward: float) -> None:
+        self.counts[arm] += 1
+        self.values[arm] += (reward - self.values[arm]) / self.counts[arm]   # eq. 2.3
+
+
+class UCB1Agent:
+    """The sheet's UCB1 agent (Auer et al. 2002): try each arm once, then play
+    ``argmax_a Q(a) + sqrt(2 ln n / N(a))`` with n the number of plays so far.
+
+    The sheet's ``self.t`` counts updates, which is exactly Auer's n as long as every
+    ``select_arm`` is followed by its ``update`` (S&B's eq. 2.10 uses the step number
+    t = n + 1). Fixed: the untried arms are tried in random order rather than 0, 1, 2, ...,
+    and ties are broken at random.
+    """
+
+    def __init__(self, k: int, seed=None):
+        self.k = validate.positive_int("k", k)
+        self.rng = np.random.default_rng(seed)
+        self.counts = np.zeros(k)
+        self.values = np.zeros(k)
+        self.t = 0  # plays so far
+
+    def select_arm(self) -> int:
+        # an untried arm scores +inf, so the untried arms come first, in random order
+        return greedy(ucb(self.values, self.counts, max(self.t, 1), c=math.sqrt(2)), self.rng)
+
+    def update(self, arm: int, reward: float) -> None:
+        self.counts[arm] += 1
+        self.t += 1
+        self.values[arm] += (reward - self.values[arm]) / self.counts[arm]
+
+
+class ThompsonSamplingAgent:
+    """The sheet's Beta-Bernoulli Thompson sampling agent (uniform Beta(1, 1) priors).
+
+    ``select_arm`` draws theta(a) ~ Beta(successes + 1, failures + 1) per arm and plays the
+    largest; ``update`` counts the reward (0 or 1) as a success or a failure. The sheet's
+    version is right; here it draws from a seeded generator.
+    """
+
+    def __init__(self, k: int, seed=None):
+        self.k = validate.positive_int("k", k)
+        self.rng = np.random.default_rng(seed)
+        self.alpha = np.ones(k)   # 1 + successes, the sheet's self.s
+        self.beta = np.ones(k)    # 1 + failures, the sheet's self.f
+
+    def select_arm(self) -> int:
+        return greedy(self.rng.beta(self.alpha, self.beta), self.rng)
+
+    def update(self, arm: int, reward: float) -> None:
+        if reward not in (0, 1):
+            raise ValueError(f"Beta-Bernoulli Thompson sampling needs rewards 0 or 1, "
+                             f"got {reward!r}")
+        self.alpha[arm] += reward
+        self.beta[arm] += 1 - reward
+
+
+def play(agent, bandit, steps: int) -> np.ndarray:
+    """Run one single-run agent on one bandit for `steps` pulls; return the rewards.
+
+    The readable form of the sheet's one-liner
+    ``rewards = [agent.update(a := agent.select_arm(), r := bandit.pull(a)) or r ...]``.
+    """
+    rewards = np.zeros(validate.positive_int("steps", steps))
+    for t in range(steps):
+        arm = agent.select_arm()
+        reward = bandit.pull(arm)
+        agent.update(arm, reward)
+        rewards[t] = reward
+    return rewards

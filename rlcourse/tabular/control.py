@@ -1,0 +1,299 @@
+"""Tabular TD and Monte-Carlo control (S&B 2nd ed., sections 5.4, 6.4-6.6).
+
+Each learner is one short function that follows its box of pseudo-code line by line: the
+box's lines are the comments on the right. They share only the bookkeeping (`_Run`: the
+initial table, the generator, the seeded first reset, the per-episode statistics).
+
+* Actions are chosen epsilon-greedily with ties broken at random
+  (`rlcourse.policies.epsilon_greedy`), so that a zero-initialised table does not always
+  pick action 0. The policy read off a finished table (`greedy_policy`,
+  `ControlResult.policy`) is deterministic instead: the lowest-numbered of the tied actions,
+  the rule `rlcourse.dp.greedy_policy` follows, so the same table always gives the same
+  policy.
+* `alpha` and `epsilon` are numbers or schedules of the episode index
+  (`rlcourse.policies.linear_schedule`, `harmonic_schedule`, ...).
+* Same seed, same result, exactly: each learner draws from one
+  ``numpy.random.default_rng(seed)`` and resets the environment with ``seed`` once, on its
+  first episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rlcourse.policies import as_schedule, epsilon_greedy
+from rlcourse.tabular.episodes import discrete_spaces, initial_table, run_episode
+
+__all__ = ["q_learning_update", "sarsa_update", "expected_sarsa_update", "greedy_policy",
+           "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control", "run_many"]
+
+
+# --- one-step updates -------------------------------------------------------------------------
+
+def q_learning_update(Q, state, action, reward, next_state, terminated, alpha, gamma) -> float:
+    """One Q-learning step (S&B eq. 6.8, box "Q-learning (off-policy TD control)", 6.5).
+
+        Q(S,A) <- Q(S,A) + alpha [R + gamma max_a Q(S',a) - Q(S,A)],
+        with the target R alone when S' is terminal.
+
+    Updates `Q` in place and returns the TD error.
+    """
+    target = reward if terminated else reward + gamma * max(Q[next_state].tolist())
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return float(delta)
+
+
+def sarsa_update(Q, state, action, reward, next_state, next_action, terminated, alpha,
+                 gamma) -> float:
+    """One SARSA step (S&B eq. 6.7, box "Sarsa (on-policy TD control)", section 6.4).
+
+        Q(S,A) <- Q(S,A) + alpha [R + gamma Q(S',A') - Q(S,A)],
+        with the target R alone when S' is terminal (then A' is not used).
+
+    Updates `Q` in place and returns the TD error.
+    """
+    target = reward if terminated else reward + gamma * Q[next_state, next_action]
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return float(delta)
+
+
+def expected_sarsa_update(Q, state, action, reward, next_state, terminated, alpha, gamma,
+                          epsilon) -> float:
+    """One expected SARSA step (S&B eq. 6.9, section 6.6), for the epsilon-greedy policy.
+
+        Q(S,A) <- Q(S,A) + alpha [R + gamma sum_a pi(a|S') Q(S',a) - Q(S,A)],
+        with the target R alone when S' is terminal.
+
+    Updates `Q` in place and returns the TD error.
+    """
+    if terminated:
+        target = reward
+    else:
+        # sum_a pi(a|S') Q(S',a) for pi = policies.epsilon_greedy_probabilities: every
+        # action has epsilon/|A|, and the greedy ones, all worth max Q(S',.), share
+        # 1 - epsilon (written out: the same sum, fewer operations per step)
+        values = Q[next_state].tolist()
+        expected = epsilon * sum(values) / len(values) + (1.0 - epsilon) * max(values)
+        target = reward + gamma * expected
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return float(delta)
+
+
+
+# --- the learners -----------------------------------------------------------------------------
+
+def greedy_policy(Q) -> np.ndarray:
+    """The greedy policy of a table: one action per state, ``argmax_a Q[s, a]``.
+
+    Deterministic: among tied actions the lowest-numbered one (`numpy.argmax`), so the same
+    table always gives the same policy. (Acting while learning breaks ties at random, with
+    `rlcourse.policies.greedy`, which also takes a whole table.)
+    """
+    Q = np.asarray(Q, dtype=float)
+    if Q.ndim != 2:
+        raise ValueError(f"Q must be a (states, actions) table, got shape {Q.shape}")
+    return Q.argmax(axis=1)
+
+
+@dataclass
+class ControlResult:
+    """What a control run learned and how its episodes went (behaviour policy, online)."""
+
+    Q: np.ndarray
+    returns: np.ndarray = field(repr=False)      # undiscounted return of each episode
+    lengths: np.ndarray = field(repr=False)      # steps in each episode
+    terminated: np.ndarray = field(repr=False)   # True where the episode ended in a terminal state
+
+    @property
+    def policy(self) -> np.ndarray:
+        """The greedy policy of Q, `greedy_policy` (the lowest-numbered of tied actions)."""
+        return greedy_policy(self.Q)
+
+
+class _Run:
+    """The bookkeeping every learner shares: the checked arguments, the table Q (a copy of
+    `Q` or filled with `initial_value`), the generator, the seeded first reset, the steps
+    of the current episode, the statistics of every episode and the callback."""
+
+    def __init__(self, env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback):
+        if int(n_episodes) != n_episodes or n_episodes < 0:
+            raise ValueError(f"n_episodes must be a non-negative integer, got {n_episodes}")
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+        self.env, self.seed, self.max_steps, self.callback = env, seed, max_steps, callback
+        self.Q = initial_table(discrete_spaces(env), initial_value, Q, "Q")
+        self.returns, self.lengths = np.zeros(n_episodes), np.zeros(n_episodes, dtype=int)
+        self.terminated = np.zeros(n_episodes, dtype=bool)
+
+    def start(self, episode: int):
+        """Reset the environment (with the seed on the first episode); return S."""
+        self.episode, self.total, self.steps = episode, 0.0, 0
+        state, _ = self.env.reset(seed=self.seed if episode == 0 else None)
+        return state
+
+    def over(self, reward, terminated, truncated) -> bool:
+        """Count one step; True (and the episode recorded) once S' is terminal, the episode
+        truncated, or `max_steps` steps taken."""
+        self.total += reward
+        self.steps += 1
+        if terminated or truncated or self.steps == self.max_steps:
+            self.record(self.episode, self.total, self.steps, terminated)
+            return True
+        return False
+
+    def record(self, episode, total, steps, terminated):
+        self.returns[episode], self.lengths[episode] = total, steps
+        self.terminated[episode] = terminated
+        if self.callback is not None:
+            self.callback(episode, self.Q)
+
+    def result(self) -> ControlResult:
+        return ControlResult(self.Q, self.returns, self.lengths, self.terminated)
+
+
+def q_learning(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1,
+               seed: int = 0, Q=None, initial_value: float = 0.0,
+               max_steps: int | None = None, callback=None) -> ControlResult:
+    """Q-learning, off-policy TD control: S&B 2nd ed., section 6.5, box "Q-learning
+    (off-policy TD control) for estimating pi = pi_*":
+
+        Q(S,A) <- Q(S,A) + alpha [R + gamma max_a Q(S',a) - Q(S,A)]     (eq. 6.8)
+
+    (`q_learning_update`; the target is R alone when S' is terminal).
+
+    `alpha` and `epsilon` are numbers or schedules of the episode index (e.g.
+    `rlcourse.policies.linear_schedule`). `Q` (copied) or `initial_value` gives the initial
+    table. An episode also ends when it is truncated or after `max_steps` steps.
+    `callback(episode, Q)` is called after each episode. Returns a `ControlResult`.
+    """
+    run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
+    alpha, epsilon = as_schedule(alpha, "alpha"), as_schedule(epsilon, "epsilon")
+    Q, rng = run.Q, np.random.default_rng(seed)
+    for episode in range(n_episodes):                   # Loop for each episode:
+        step_size, eps = alpha(episode), epsilon(episode)
+        state = run.start(episode)                      #   Initialize S
+        while True:                                     #   Loop for each step of episode:
+            action = epsilon_greedy(Q[state], eps, rng)  #     Choose A from S (eps-greedy in Q)
+            next_state, reward, terminated, truncated, _ = env.step(action)  # Take A; R, S'
+            q_learning_update(Q, state, action, reward, next_state, terminated, step_size, gamma)
+            state = next_state                          #     S <- S'
+            if run.over(reward, terminated, truncated):  #   until S is terminal
+                break
+    return run.result()
+
+
+def sarsa(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1, seed: int = 0,
+          Q=None, initial_value: float = 0.0, max_steps: int | None = None,
+          callback=None) -> ControlResult:
+    """SARSA, on-policy TD control: S&B 2nd ed., section 6.4, box "Sarsa (on-policy TD
+    control) for estimating Q = q_*":
+
+        Q(S,A) <- Q(S,A) + alpha [R + gamma Q(S',A') - Q(S,A)]     (eq. 6.7)
+
+    (`sarsa_update`; the target is R alone when S' is terminal, and then no A' is chosen).
+    Arguments and result as `q_learning`.
+    """
+    run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
+    alpha, epsilon = as_schedule(alpha, "alpha"), as_schedule(epsilon, "epsilon")
+    Q, rng = run.Q, np.random.default_rng(seed)
+    for episode in range(n_episodes):                   # Loop for each episode:
+        step_size, eps = alpha(episode), epsilon(episode)
+        state = run.start(episode)                      #   Initialize S
+        action = epsilon_greedy(Q[state], eps, rng)     #   Choose A from S (eps-greedy in Q)
+        while True:                                     #   Loop for each step of episode:
+            next_state, reward, terminated, truncated, _ = env.step(action)  # Take A; R, S'
+            next_action = (None if terminated           #     Choose A' from S' (eps-greedy)
+                           else epsilon_greedy(Q[next_state], eps, rng))
+            sarsa_update(Q, state, action, reward, next_state, next_action, terminated,
+                         step_size, gamma)
+            state, action = next_state, next_action     #     S <- S'; A <- A'
+            if run.over(reward, terminated, truncated):  #   until S is terminal
+                break
+    return run.result()
+
+
+def expected_sarsa(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1,
+                   seed: int = 0, Q=None, initial_value: float = 0.0,
+                   max_steps: int | None = None, callback=None) -> ControlResult:
+    """Expected SARSA (S&B 2nd ed., section 6.6, eq. 6.9), with an epsilon-greedy policy.
+
+    Q-learning's box with the target averaged over the epsilon-greedy policy's next action
+    instead of its max (`expected_sarsa_update`):
+
+        Q(S,A) <- Q(S,A) + alpha [R + gamma sum_a pi(a|S') Q(S',a) - Q(S,A)]
+
+    Arguments and result as `q_learning`.
+    """
+    run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
+    alpha, epsilon = as_schedule(alpha, "alpha"), as_schedule(epsilon, "epsilon")
+    Q, rng = run.Q, np.random.default_rng(seed)
+    for episode in range(n_episodes):                   # Loop for each episode:
+        step_size, eps = alpha(episode), epsilon(episode)
+        state = run.start(episode)                      #   Initialize S
+        while True:                                     #   Loop for each step of episode:
+            action = epsilon_greedy(Q[state], eps, rng)  #     Choose A from S (eps-greedy in Q)
+            next_state, reward, terminated, truncated, _ = env.step(action)  # Take A; R, S'
+            expected_sarsa_update(Q, state, action, reward, next_state, terminated,
+                                  step_size, gamma, eps)
+            state = next_state                          #     S <- S'
+            if run.over(reward, terminated, truncated):  #   until S is terminal
+                break
+    return run.result()
+
+
+def mc_control(env, n_episodes: int, epsilon=0.1, gamma: float = 1.0, seed: int = 0,
+               first_visit: bool = True, Q=None, initial_value: float = 0.0,
+               max_steps: int | None = None, callback=None) -> ControlResult:
+    """On-policy Monte-Carlo control for epsilon-soft policies: S&B 2nd ed., section 5.4,
+    box "On-policy first-visit MC control (for epsilon-soft policies), estimates
+    pi = pi_*".
+
+    Returns(S_t, A_t) is averaged incrementally, ``Q <- Q + [G - Q] / N`` (eq. 2.3), at
+    the first occurrence of (S_t, A_t) in the episode (every occurrence with
+    ``first_visit=False``); the next episode acts epsilon-greedily on the new Q, which is
+    the box's policy improvement. A GLIE schedule for `epsilon` (e.g.
+    `rlcourse.policies.harmonic_schedule`) makes the policy greedy in the limit. A truncated
+    episode's returns stop at its last step (MC does not bootstrap). Arguments and result
+    otherwise as `q_learning`.
+    """
+    run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
+    Q, N = run.Q, np.zeros(run.Q.shape)
+    epsilon, rng = as_schedule(epsilon, "epsilon"), np.random.default_rng(seed)
+    for episode in range(n_episodes):                   # Loop forever (for each episode):
+        eps = epsilon(episode)                          #   Generate an episode following pi
+        trajectory = run_episode(env, lambda s, r: epsilon_greedy(Q[s], eps, r), rng,
+                                 seed=seed if episode == 0 else None, max_steps=max_steps)
+        pairs = list(zip(trajectory.states[:-1], trajectory.actions))
+        first = {}
+        for t, pair in enumerate(pairs):
+            first.setdefault(pair, t)
+        G = 0.0                                         #   G <- 0
+        for t in range(len(pairs) - 1, -1, -1):         #   Loop for each step t = T-1 ... 0:
+            G = gamma * G + trajectory.rewards[t]       #     G <- gamma G + R_{t+1}
+            if first_visit and first[pairs[t]] != t:    #     Unless (S_t, A_t) appears earlier:
+                continue
+            s, a = pairs[t]                             #       Append G to Returns(S_t, A_t)
+            N[s, a] += 1                                #       Q(S_t, A_t) <- average(Returns)
+            Q[s, a] += (G - Q[s, a]) / N[s, a]
+        run.record(episode, trajectory.total_reward, len(trajectory), trajectory.terminated)
+    return run.result()
+
+
+def run_many(method, make_env, n_runs: int, seed: int = 0, progress: bool = True,
+             **kwargs) -> list:
+    """`n_runs` independent runs of a control `method` (e.g. `sarsa`), seeds seed .. seed+n-1.
+
+    `make_env()` builds a fresh environment per run; `kwargs` go to `method`. Returns the list
+    of `ControlResult`; ``np.array([r.returns for r in results])`` is (runs, episodes).
+    """
+    from rlcourse.progress import progress as bar
+
+    runs = range(seed, seed + n_runs)
+    if progress:
+        runs = bar(runs, desc=getattr(method, "__name__", "runs"))
+    return [method(make_env(), seed=run_seed, **kwargs) for run_seed in runs]
