@@ -8,7 +8,7 @@ import torch
 import rlcourse.envs  # noqa: F401
 from rlcourse.deep.actor_critic import (A2C, OneStepActorCritic, actor_critic_losses,
                                         advantages, make_vector_env, n_step_returns)
-from rlcourse.deep.dqn import evaluate
+from rlcourse.deep.common import evaluate
 
 
 def test_n_step_returns_stop_at_terminal_and_bootstrap_after_truncation():
@@ -46,7 +46,7 @@ def test_losses_match_their_formulas_and_keep_advantages_constant():
 def test_a2c_learns_cartpole_quickly_and_reproducibly():
     model = A2C("CartPole-v1", seed=1).learn(8_000, progress_bar=False)
     envs = [gym.make("CartPole-v1") for _ in range(5)]
-    score = evaluate(lambda obs: model.predict(obs)[0], envs).mean()
+    score = evaluate(lambda obs: model.predict(obs, deterministic=True)[0], envs).mean()
     assert score > 150                       # from about 10 for the untrained policy
     first, again = (A2C("CartPole-v1", seed=2).learn(400, progress_bar=False)
                     for _ in range(2))
@@ -61,11 +61,30 @@ def test_one_step_actor_critic_learns_to_walk_to_the_goal():
     def small():
         return gym.make("rlcourse/MovingObstacles-v0", size=3, n_obstacles=0, max_steps=10)
 
+    def greedy(obs):
+        return model.predict(obs, deterministic=True)[0]
+
     model = OneStepActorCritic(small(), seed=0)
-    assert evaluate(lambda obs: model.predict(obs)[0], [small()])[0] < 1.0
+    assert evaluate(greedy, [small()])[0] < 1.0
     model.learn(600, progress_bar=False)
-    assert evaluate(lambda obs: model.predict(obs)[0], [small()])[0] == 1.0
+    assert evaluate(greedy, [small()])[0] == 1.0
     assert model.num_timesteps == 600 and len(model.episode_returns) > 10
+
+
+def test_constructors_take_an_id_or_an_environment_and_predict_samples_by_default():
+    one_step = OneStepActorCritic("CartPole-v1", seed=0)
+    assert one_step.env.spec.id == "CartPole-v1"
+    a2c = A2C(make_vector_env("CartPole-v1", 2), seed=0)
+    assert a2c.n_envs == 2
+    with pytest.raises(TypeError):
+        A2C("CartPole-v1", 4)                       # hyperparameters are keyword-only
+    obs = np.zeros((400, 4), dtype=np.float32)
+    probabilities = one_step.policy.probabilities(obs[:1])[0]
+    assert 0.2 < probabilities[0] < 0.8             # an untrained policy: far from greedy
+    greedy = one_step.predict(obs, deterministic=True)[0]
+    assert set(greedy.tolist()) == {int(probabilities.argmax())}
+    sampled = one_step.predict(obs)[0]              # SB3's default: deterministic=False
+    assert abs(sampled.mean() - probabilities[1]) < 0.1
 
 
 def test_save_load_and_errors(tmp_path):

@@ -7,8 +7,8 @@ import torch
 from gymnasium import spaces
 
 import rlcourse.envs  # noqa: F401
-from rlcourse.deep.dqn import (DQN, ReplayBuffer, dqn_targets, encode, evaluate, feature_size,
-                               linear_schedule)
+from rlcourse.deep.common import evaluate
+from rlcourse.deep.dqn import DQN, ReplayBuffer, dqn_targets, linear_schedule
 from rlcourse.errors import UsageError
 
 
@@ -36,16 +36,6 @@ def test_replay_buffer_is_a_ring_and_samples_what_it_holds():
     assert set(batch["rewards"].tolist()) <= {2.0, 3.0, 4.0}
     assert np.array_equal(batch["next_obs"], batch["obs"] + 1)    # rows stay together
     assert np.array_equal(batch["terminated"], (batch["rewards"] == 4.0).astype(np.float32))
-
-
-def test_encode_one_hot_and_flatten():
-    assert encode(spaces.Discrete(4), 2).tolist() == [[0, 0, 1, 0]]
-    assert encode(spaces.Discrete(3), np.array([0, 2])).tolist() == [[1, 0, 0], [0, 0, 1]]
-    assert encode(spaces.MultiDiscrete([2, 3]), [1, 2]).tolist() == [[0, 1, 0, 0, 1]]
-    box = spaces.Box(0, 1, (3, 2, 2))
-    assert encode(box, np.ones((5, 3, 2, 2))).shape == (5, 12) == (5, feature_size(box))
-    with pytest.raises(TypeError, match="cannot feed"):
-        feature_size(spaces.Text(5))
 
 
 def test_epsilon_decays_per_environment_step():
@@ -80,7 +70,7 @@ def test_learns_the_robot_world_and_is_reproducible():
 
     model = train(0)
     env = gym.make("rlcourse/RobotCollect-v0")
-    returns = evaluate(lambda obs: model.predict(obs)[0], [env])
+    returns = evaluate(lambda obs: model.predict(obs, deterministic=True)[0], [env])
     assert returns[0] == pytest.approx(21.0)        # the optimal tour (value iteration)
     again = train(0)
     assert np.allclose(model.q_values(np.arange(5)), again.q_values(np.arange(5)), atol=1e-4)
@@ -92,7 +82,8 @@ def test_save_and_load_keep_networks_optimizer_and_counters(tmp_path):
     path = model.save(tmp_path / "dqn.pt")
     loaded = DQN.load(path)
     obs = np.random.default_rng(0).normal(size=(8, 4)).astype(np.float32)
-    assert np.array_equal(model.predict(obs)[0], loaded.predict(obs)[0])
+    assert np.array_equal(model.predict(obs, deterministic=True)[0],
+                          loaded.predict(obs, deterministic=True)[0])
     assert loaded.num_timesteps == 400 and loaded.num_updates == model.num_updates
     saved = model.optimizer.state_dict()["state"][0]["exp_avg"]
     assert torch.equal(loaded.optimizer.state_dict()["state"][0]["exp_avg"], saved)
@@ -106,6 +97,45 @@ def test_save_and_load_keep_networks_optimizer_and_counters(tmp_path):
         DQN.load(path, env=gym.make("rlcourse/RobotCollect-v0"))
     with pytest.raises(UsageError, match="no checkpoint"):
         DQN.load(tmp_path / "missing.pt")
+
+
+def test_takes_an_id_like_an_environment_and_hyperparameters_by_keyword():
+    model = DQN("CartPole-v1", seed=0)
+    assert model.env.spec.id == "CartPole-v1" and model.obs_size == 4
+    with pytest.raises(TypeError):
+        DQN("CartPole-v1", 1e-3)                    # hyperparameters are keyword-only
+    with pytest.raises(TypeError, match="registered id"):
+        DQN(42)
+
+
+def test_predict_explores_unless_asked_for_the_greedy_action():
+    model = DQN("CartPole-v1", seed=0)
+    obs = np.zeros((200, 4), dtype=np.float32)
+    greedy = model.predict(obs, deterministic=True)[0]
+    assert len(set(greedy.tolist())) == 1               # the same state: one argmax
+    model.exploration_rate = 1.0                        # SB3's default: deterministic=False
+    assert len(set(model.predict(obs)[0].tolist())) == 2
+    model.exploration_rate = 0.0
+    assert np.array_equal(model.predict(obs)[0], greedy)
+
+
+def test_tau_is_the_online_networks_weight_in_the_soft_update():
+    # SB3's meaning: Q_bar <- tau Q + (1 - tau) Q_bar; tau = 1 copies Q
+    model = DQN("CartPole-v1", tau=0.25, seed=0)
+    with torch.no_grad():
+        for p in model.q_net.parameters():
+            p.fill_(1.0)
+        for p in model.q_target.parameters():
+            p.fill_(0.0)
+    model._update_target()
+    assert all(torch.allclose(p, torch.full_like(p, 0.25)) for p in model.q_target.parameters())
+    hard = DQN("CartPole-v1", tau=1.0, seed=0)
+    with torch.no_grad():
+        for p in hard.q_net.parameters():
+            p.add_(1.0)
+    hard._update_target()
+    assert all(torch.equal(a, b) for a, b in zip(hard.q_net.parameters(),
+                                                 hard.q_target.parameters()))
 
 
 def test_bad_arguments_are_named():
@@ -143,7 +173,8 @@ def test_shipped_cartpole_policies_are_small_and_balance():
     for algo in ("dqn", "a2c"):
         assert (DATA / f"{algo}.pt").stat().st_size < 1_000_000
         policy = load_policy(algo)
-        assert evaluate(lambda obs: policy.predict(obs)[0], envs, seed=123).mean() > 400
+        greedy = policy.predict
+        assert evaluate(lambda obs: greedy(obs, deterministic=True)[0], envs, seed=123).mean() > 400
     with pytest.raises(UsageError, match="shipped CartPole policies"):
         load_policy("ppo")
 

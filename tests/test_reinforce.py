@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from rlcourse.deep.reinforce import (REINFORCE, CategoricalPolicy, Episode, ObservationEncoder,
-                                     episode_weights, evaluate_policy, normalize, reinforce_loss,
-                                     returns_to_go)
+from rlcourse.deep.common import evaluate_policy
+from rlcourse.deep.reinforce import (REINFORCE, CategoricalPolicy, Episode, episode_weights,
+                                     normalize, reinforce_loss, returns_to_go)
 from rlcourse.errors import UsageError
 
 
@@ -72,15 +72,15 @@ def test_softmax_policy_gradient_matches_hand_formula():
     torch.testing.assert_close(policy.net[0].weight.grad.T[1], expected)
 
 
-def test_observation_encoder_kinds():
-    np.testing.assert_array_equal(ObservationEncoder(gym.spaces.Discrete(3))(np.array([2, 0])),
-                                  [[0, 0, 1], [1, 0, 0]])
-    encoded = ObservationEncoder(gym.spaces.MultiDiscrete([2, 3]))(np.array([[1, 2]]))
-    np.testing.assert_array_equal(encoded, [[0, 1, 0, 0, 1]])
-    box = ObservationEncoder(gym.spaces.Box(-1, 1, (2, 2)))
-    assert box(np.zeros((5, 2, 2))).shape == (5, 4)
-    with pytest.raises(UsageError, match="cannot encode"):
-        ObservationEncoder(gym.spaces.Text(5))
+def test_the_policy_reads_encoded_observations():
+    policy = CategoricalPolicy(gym.spaces.MultiDiscrete([2, 3], start=[1, 0]),
+                               gym.spaces.Discrete(2), hidden_sizes=())
+    assert policy.n_features == 5
+    torch.testing.assert_close(policy.encode(np.array([[2, 1]])),
+                               torch.tensor([[0.0, 1.0, 0.0, 1.0, 0.0]]))
+    torch.testing.assert_close(policy(np.array([[2, 1]])), policy(policy.encode([[2, 1]])))
+    with pytest.raises(TypeError, match="cannot feed"):
+        CategoricalPolicy(gym.spaces.Text(5), gym.spaces.Discrete(2))
 
 
 def test_bad_options_are_named():
@@ -118,7 +118,7 @@ def test_same_seed_same_training_and_learning_happens():
 
     a, b = train(3), train(3)
     assert [h["return"] for h in a.history] == [h["return"] for h in b.history]
-    assert a.episodes_done == 40 and a.timesteps_done == sum(h["length"] for h in a.history)
+    assert a.episodes_done == 40 and a.num_timesteps == sum(h["length"] for h in a.history)
     returns = [h["return"] for h in a.history]
     assert np.mean(returns[-10:]) > np.mean(returns[:10])
 
@@ -126,7 +126,7 @@ def test_same_seed_same_training_and_learning_happens():
 def test_total_timesteps_budget_and_callback_stop():
     agent = REINFORCE("CartPole-v1", seed=0, batch_episodes=2)
     agent.learn(total_timesteps=200, progress_bar=False)
-    assert agent.timesteps_done >= 200
+    assert agent.num_timesteps >= 200
     calls = []
     agent.learn(total_episodes=100, callback=lambda ag: calls.append(1) or len(calls) < 3,
                 progress_bar=False)
@@ -140,6 +140,8 @@ def test_predict_single_and_batch():
     assert state is None and action in (0, 1) and np.ndim(action) == 0
     actions, _ = agent.predict(np.zeros((3, 4), dtype=np.float32), deterministic=True)
     assert actions.shape == (3,)
+    sampled, _ = agent.predict(np.zeros((400, 4), dtype=np.float32))   # SB3's default: sample
+    assert set(sampled.tolist()) == {0, 1}
 
 
 def test_save_load_restores_networks_optimizer_and_counters(tmp_path):
@@ -176,6 +178,8 @@ def test_evaluate_policy_side_by_side_is_seeded():
     b = evaluate_policy(agent, "CartPole-v1", 4, deterministic=True, seed=5)
     np.testing.assert_array_equal(a, b)
     assert a.shape == (4,) and np.all(a >= 1)
+    one_by_one = evaluate_policy(agent, gym.make("CartPole-v1"), 4, deterministic=True, seed=5)
+    np.testing.assert_array_equal(one_by_one, a)
 
 
 def test_benchmark_output_format():

@@ -18,7 +18,7 @@ def add_arguments(parser):
 
 
 def run(args):
-    from rlcourse.deep.actor_critic import A2C, PeriodicEvaluator
+    from rlcourse.deep.actor_critic import A2C
+    from rlcourse.deep.common import Evaluator
 
-    return _cartpole.run_seeds(args, lambda seed: A2C("CartPole-v1", seed=seed),
-                               PeriodicEvaluator)
+    return _cartpole.run_seeds(args, lambda seed: A2C("CartPole-v1", seed=seed), Evaluator)

@@ -13,8 +13,6 @@ Per seed: ``solved_step`` (None if never), ``final_eval`` (the last evaluation's
 and ``eval_seconds`` (the part of ``seconds`` spent in evaluations); see `_cartpole`.
 """
 
-import gymnasium as gym
-
 from rlcourse.bench import _cartpole
 
 NAME = "dqn-cartpole"
@@ -26,7 +24,7 @@ def add_arguments(parser):
 
 
 def run(args):
-    from rlcourse.deep.dqn import DQN, Evaluator
+    from rlcourse.deep.common import Evaluator
+    from rlcourse.deep.dqn import DQN
 
-    return _cartpole.run_seeds(args, lambda seed: DQN(gym.make("CartPole-v1"), seed=seed),
-                               Evaluator)
+    return _cartpole.run_seeds(args, lambda seed: DQN("CartPole-v1", seed=seed), Evaluator)

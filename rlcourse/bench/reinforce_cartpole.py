@@ -27,9 +27,11 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+import gymnasium as gym
 import torch
 
-from rlcourse.deep.reinforce import REINFORCE, evaluate_policy
+from rlcourse.deep.common import evaluate
+from rlcourse.deep.reinforce import REINFORCE
 from rlcourse.errors import UsageError
 
 NAME = "reinforce-cartpole"
@@ -69,20 +71,21 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
                          f"{config['batch_episodes']} episodes")
     start = time.perf_counter()
     agent = REINFORCE(ENV_ID, seed=seed, **config)
+    envs = [gym.make(ENV_ID) for _ in range(eval_episodes)]
     curve, solved = [], None
 
-    def evaluate(agent):
+    def evaluate_every(agent):       # after every update (episodes, not steps, are counted)
         if agent.episodes_done % eval_every == 0:
-            returns = evaluate_policy(agent, ENV_ID, eval_episodes, deterministic=True,
-                                      seed=EVAL_SEED)
-            point = {"episode": agent.episodes_done, "timesteps": agent.timesteps_done,
+            returns = evaluate(lambda obs: agent.predict(obs, deterministic=True)[0], envs,
+                               EVAL_SEED)
+            point = {"episode": agent.episodes_done, "timesteps": agent.num_timesteps,
                      "mean": float(returns.mean()), "std": float(returns.std())}
             curve.append(point)
             nonlocal solved
             if solved is None and point["mean"] >= THRESHOLD:
                 solved = point
 
-    agent.learn(total_episodes=episodes, callback=evaluate, progress_bar=False)
+    agent.learn(total_episodes=episodes, callback=evaluate_every, progress_bar=False)
     seconds = time.perf_counter() - start
     return {"solved_episode": solved and solved["episode"],
             "solved_step": solved and solved["timesteps"],

@@ -2,7 +2,7 @@
 
 Two algorithms, from the textbook to the standard baseline:
 
-- `one_step_actor_critic`: S&B 2nd ed., section 13.5, "One-step Actor-Critic (episodic)",
+- `OneStepActorCritic`: S&B 2nd ed., section 13.5, "One-step Actor-Critic (episodic)",
   box for box. After every step the TD error
 
       delta = R + gamma * v(S', w) - v(S, w)          (v(terminal) = 0)
@@ -32,7 +32,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from torch import nn
 
-from rlcourse.deep.dqn import Evaluator, _SpacesOnly, _is_single, encode, feature_size
+from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.progress import progress
 
@@ -140,17 +140,18 @@ class ActorCriticPolicy:
         self.critic.load_state_dict(state["critic"])
 
 
-class _Agent:
-    """What the two algorithms share: predict, save, load."""
+class ActorCriticAgent:
+    """What the two actor-critic algorithms share: predict, save, load."""
 
     kind = None
 
-    def predict(self, obs, deterministic: bool = True):
+    def predict(self, obs, deterministic: bool = False):
         """The action for `obs` (or a batch) and ``None``, as in Stable-Baselines3.
 
-        Deterministic: the most probable action; otherwise a sample from pi(. | obs).
+        Deterministic: the most probable action; otherwise (the default, as in SB3) a
+        sample from pi(. | obs).
         """
-        single = _is_single(self.observation_space, obs)
+        single = is_single(self.observation_space, obs)
         actions = self.policy.act(obs, self.rng, deterministic)
         return (int(actions[0]) if single else actions), None
 
@@ -172,7 +173,7 @@ class _Agent:
             raise ValueError(f"{path} holds a {state['kind']!r} checkpoint, not {cls.kind!r}: "
                              f"load it with the class that saved it")
         if env is None:
-            env = _SpacesOnly(state["observation_space"], state["action_space"])
+            env = SpacesOnly(state["observation_space"], state["action_space"])
         model = cls(env, **state["hyperparameters"])
         model.policy.load_state_dict(state["policy"])
         for optimizer, saved in zip(model.optimizers, state["optimizers"]):
@@ -183,22 +184,23 @@ class _Agent:
         return model
 
 
-class OneStepActorCritic(_Agent):
+class OneStepActorCritic(ActorCriticAgent):
     """One-step actor-critic, S&B 2nd ed., section 13.5 (episodic), on one environment.
 
     Per step, with delta = R + gamma v(S') - v(S) (v(S') = 0 if S' is terminal, but not
     after a truncation): the critic descends (delta)^2 / 2 with v(S') held fixed (the
     semi-gradient), the actor descends -I delta ln pi(A|S), and I <- gamma I (I = 1 at the
     start of each episode; ``discount_actor=False`` keeps I = 1, as most code does).
-    Each network has its own Adam optimizer (alpha_theta, alpha_w in the book).
+    Each network has its own Adam optimizer (alpha_theta, alpha_w in the book). `env` is
+    an environment or a registered id.
     """
 
     kind = "one_step_actor_critic"
 
-    def __init__(self, env, actor_lr: float = 1e-3, critic_lr: float = 5e-3,
+    def __init__(self, env, *, actor_lr: float = 1e-3, critic_lr: float = 5e-3,
                  gamma: float = 0.99, hidden_sizes=(64, 64), discount_actor: bool = False,
                  ent_coef: float = 0.0, seed: int = 0):
-        self.env = env
+        self.env = env = make_env(env)
         self.observation_space, self.action_space = env.observation_space, env.action_space
         self.hyperparameters = dict(actor_lr=actor_lr, critic_lr=critic_lr, gamma=gamma,
                                     hidden_sizes=tuple(hidden_sizes),
@@ -257,13 +259,6 @@ class OneStepActorCritic(_Agent):
         return self
 
 
-def one_step_actor_critic(env, total_timesteps: int, callback=None, progress_bar=True,
-                          **hyperparameters) -> OneStepActorCritic:
-    """Train a `OneStepActorCritic` on `env` for `total_timesteps` steps and return it."""
-    return OneStepActorCritic(env, **hyperparameters).learn(total_timesteps, callback,
-                                                            progress_bar)
-
-
 def make_vector_env(env_id: str, n_envs: int, seed: int = 0, **kwargs) -> SyncVectorEnv:
     """`n_envs` copies of `env_id` in a SyncVectorEnv that autoresets in the same step.
 
@@ -279,7 +274,7 @@ def make_vector_env(env_id: str, n_envs: int, seed: int = 0, **kwargs) -> SyncVe
     return vec
 
 
-class A2C(_Agent):
+class A2C(ActorCriticAgent):
     """Advantage actor-critic with n-step returns on a Gymnasium vector environment.
 
     `env` is either a Gymnasium id (``"CartPole-v1"``: `n_envs` copies are made) or a
@@ -293,7 +288,7 @@ class A2C(_Agent):
 
     kind = "a2c"
 
-    def __init__(self, env, n_envs: int = 8, n_steps: int = 5, learning_rate: float = 1e-3,
+    def __init__(self, env, *, n_envs: int = 8, n_steps: int = 5, learning_rate: float = 1e-3,
                  gamma: float = 0.99, ent_coef: float = 0.01, vf_coef: float = 0.5,
                  max_grad_norm: float = 0.5, hidden_sizes=(64, 64),
                  normalize_advantage: bool = False, seed: int = 0, env_kwargs=None):
@@ -302,7 +297,7 @@ class A2C(_Agent):
         if isinstance(env, str):
             env = make_vector_env(env, n_envs, seed, **(env_kwargs or {}))
         self.env = env
-        if isinstance(env, _SpacesOnly):
+        if isinstance(env, SpacesOnly):
             self.observation_space, self.action_space = env.observation_space, env.action_space
         else:
             if env.metadata.get("autoreset_mode") != AutoresetMode.SAME_STEP:
@@ -360,7 +355,7 @@ class A2C(_Agent):
         """
         if int(total_timesteps) < 1:
             raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps}")
-        if isinstance(self.env, _SpacesOnly):
+        if isinstance(self.env, SpacesOnly):
             self.env.reset()
         torch.set_num_threads(1)
         (optimizer,) = self.optimizers
@@ -393,8 +388,3 @@ class A2C(_Agent):
             if callback is not None and callback(self) is False:
                 break
         return self
-
-
-# A2C's callback runs after each update (n_envs * n_steps steps); DQN's evaluator handles
-# that: it evaluates at the first update at or after each multiple of `every`.
-PeriodicEvaluator = Evaluator

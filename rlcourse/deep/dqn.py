@@ -15,70 +15,25 @@ The loss is the Huber loss between Q(s, a) and y, the gradient is clipped by its
 exploration is epsilon-greedy with epsilon decayed linearly per *environment step*.
 A time limit's truncation is not a terminal state: the target still bootstraps from s'.
 
-The interface is Stable-Baselines3's: ``DQN(env, ...)``, ``.learn(total_timesteps)``,
-``.predict(obs, deterministic=True)`` returning ``(action, None)``, ``.save(path)`` and
-``DQN.load(path)``. Every hyperparameter is an explicit argument with a default (CleanRL
-style); with the defaults the greedy policy first reaches a mean of 475 on CartPole-v1
+The interface is Stable-Baselines3's: ``DQN(env, ...)`` with an environment or a registered
+id, ``.learn(total_timesteps)``, ``.predict(obs, deterministic=False)`` returning
+``(action, None)`` (epsilon-greedy unless ``deterministic=True``), ``.save(path)`` and
+``DQN.load(path)``. Every hyperparameter is an explicit keyword argument with a default
+(CleanRL style); with the defaults the greedy policy first reaches a mean of 475 on CartPole-v1
 within 50,000 steps: at 22,000, 34,000, 42,000, 12,000 and 40,000 steps for seeds 0-4 in
 the shipped curves (``rlcourse/data/cartpole/curves.csv``, rows dqn/full, from ``rlcourse
 train cartpole --algo dqn --seeds 0 1 2 3 4``, which evaluates as ``rlcourse bench
 dqn-cartpole`` does), though, as is usual for DQN on CartPole, it can fall back later.
 """
 
-import time
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.progress import progress
-
-
-# --- observations as network inputs ------------------------------------------------------------
-
-def feature_size(space) -> int:
-    """The length of the vector `encode(space, obs)` gives for one observation of `space`."""
-    if isinstance(space, spaces.Discrete):
-        return int(space.n)
-    if isinstance(space, spaces.MultiDiscrete):
-        return int(np.sum(space.nvec))
-    if isinstance(space, (spaces.Box, spaces.MultiBinary)):
-        return int(np.prod(space.shape))
-    raise TypeError(f"cannot feed a {type(space).__name__} observation to a network: use a "
-                    "Box, Discrete, MultiDiscrete or MultiBinary observation space")
-
-
-def encode(space, obs) -> np.ndarray:
-    """Observations as float32 network inputs, shape (batch, feature_size(space)).
-
-    A Box (or MultiBinary) observation is flattened; a Discrete one becomes a one-hot vector
-    (so DQN on a Discrete space is a table in disguise); a MultiDiscrete one becomes the
-    concatenated one-hot vectors of its components. A single observation gives batch 1.
-    """
-    if isinstance(space, spaces.Discrete):
-        index = np.asarray(obs, dtype=np.int64).reshape(-1) - int(space.start)
-        out = np.zeros((index.size, int(space.n)), dtype=np.float32)
-        out[np.arange(index.size), index] = 1.0
-        return out
-    if isinstance(space, spaces.MultiDiscrete):
-        nvec = np.asarray(space.nvec).reshape(-1)
-        values = np.asarray(obs, dtype=np.int64).reshape(-1, nvec.size)
-        offsets = np.concatenate([[0], np.cumsum(nvec)[:-1]])
-        out = np.zeros((values.shape[0], int(nvec.sum())), dtype=np.float32)
-        out[np.arange(values.shape[0])[:, None], offsets + values] = 1.0
-        return out
-    size = feature_size(space)
-    return np.asarray(obs, dtype=np.float32).reshape(-1, size)
-
-
-def _is_single(space, obs) -> bool:
-    """True when `obs` is one observation of `space`, False when it is a batch of them."""
-    shape = np.shape(obs)
-    if isinstance(space, spaces.Discrete):
-        return len(shape) == 0
-    return len(shape) == len(space.shape)
 
 
 # --- replay buffer -----------------------------------------------------------------------------
@@ -185,7 +140,7 @@ class DQN:
       updates come every 4 steps (Mnih et al.'s update frequency) instead of in bursts.
     """
 
-    def __init__(self, env, learning_rate: float = 2.3e-3, buffer_size: int = 50_000,
+    def __init__(self, env, *, learning_rate: float = 2.3e-3, buffer_size: int = 50_000,
                  learning_starts: int = 1_000, batch_size: int = 64, gamma: float = 0.99,
                  train_freq: int = 4, gradient_steps: int = 2,
                  target_update_interval: int = 250, tau: float = 1.0,
@@ -193,6 +148,7 @@ class DQN:
                  exploration_final_eps: float = 0.04, max_grad_norm: float = 10.0,
                  hidden_sizes=(64, 64), double_q: bool = True, loss: str = "huber",
                  seed: int = 0, verbose: int = 0):
+        env = make_env(env)
         if not isinstance(env.action_space, spaces.Discrete):
             raise TypeError(f"DQN needs a Discrete action space, got {env.action_space}; "
                             "for continuous actions use an actor-critic method")
@@ -246,13 +202,13 @@ class DQN:
         with torch.no_grad():
             return self.q_net(torch.from_numpy(encode(self.observation_space, obs))).numpy()
 
-    def predict(self, obs, deterministic: bool = True):
+    def predict(self, obs, deterministic: bool = False):
         """The action for `obs` (or actions for a batch) and ``None`` (SB3's signature).
 
-        Deterministic: argmax_a Q(obs, a). Otherwise epsilon-greedy with the current
-        exploration rate.
+        Deterministic: argmax_a Q(obs, a). Otherwise (the default, as in SB3)
+        epsilon-greedy with the current exploration rate.
         """
-        single = _is_single(self.observation_space, obs)
+        single = is_single(self.observation_space, obs)
         actions = self.q_values(obs).argmax(axis=1)
         if not deterministic:
             explore = self.rng.random(actions.size) < self.exploration_rate
@@ -389,7 +345,7 @@ class DQN:
         if state["kind"] != "dqn":
             raise ValueError(f"{path} holds a {state['kind']!r} checkpoint, not a DQN one")
         if env is None:
-            env = _SpacesOnly(state["observation_space"], state["action_space"])
+            env = SpacesOnly(state["observation_space"], state["action_space"])
         elif env.observation_space != state["observation_space"] or \
                 env.action_space != state["action_space"]:
             raise ValueError(f"{path} was trained on observation space "
@@ -406,78 +362,3 @@ class DQN:
         model.episode_ends = list(state["episode_ends"])
         model.exploration_rate = model.exploration_final_eps
         return model
-
-
-class _SpacesOnly:
-    """Stands in for an environment when a loaded model only needs to predict."""
-
-    def __init__(self, observation_space, action_space):
-        self.observation_space = observation_space
-        self.action_space = action_space
-
-    def reset(self, **kwargs):
-        raise RuntimeError("this model was loaded without an environment: "
-                           "load it with DQN.load(path, env=...) to continue training")
-
-    step = reset
-
-
-# --- evaluation --------------------------------------------------------------------------------
-
-def evaluate(policy, envs, seed: int = 0) -> np.ndarray:
-    """Run one episode in each of `envs` (a list) with `policy` and return their returns.
-
-    `policy(obs_batch) -> actions` acts on a batch of observations (for a model:
-    ``lambda obs: model.predict(obs, deterministic=True)[0]``); the episodes run side by
-    side, so the policy is called once per time step for all of them. Episode i starts
-    from ``reset(seed=seed + i)``.
-    """
-    observations = [env.reset(seed=seed + i)[0] for i, env in enumerate(envs)]
-    returns = np.zeros(len(envs))
-    alive = list(range(len(envs)))
-    while alive:
-        actions = np.asarray(policy(np.stack([observations[i] for i in alive])))
-        still = []
-        for i, action in zip(alive, actions):
-            observations[i], reward, terminated, truncated, _ = envs[i].step(int(action))
-            returns[i] += float(reward)
-            if not (terminated or truncated):
-                still.append(i)
-        alive = still
-    return returns
-
-
-class Evaluator:
-    """Evaluate a model every `every` environment steps while it learns (a `learn` callback).
-
-    Records ``steps`` and ``means`` (mean return of the deterministic policy over
-    `len(envs)` episodes) and ``seconds`` spent evaluating; stops training early once the
-    mean reaches `stop_at`, if given. Works for callbacks after every step (DQN) and after
-    every update of many steps (A2C): it evaluates at the first call at or after each
-    multiple of `every`, and records the true step count.
-    """
-
-    def __init__(self, envs, every: int = 2_000, seed: int = 10_000, stop_at=None,
-                 policy=None):
-        self.envs, self.every, self.seed, self.stop_at = envs, every, seed, stop_at
-        self.policy = policy
-        self.steps, self.means = [], []
-        self.next_at = every
-        self.start = time.perf_counter()
-        self.seconds = 0.0           # wall time spent evaluating, not training
-
-    def __call__(self, model):
-        if model.num_timesteps < self.next_at:
-            return True
-        start = time.perf_counter()
-        while self.next_at <= model.num_timesteps:
-            self.next_at += self.every
-        policy = self.policy or (lambda obs: model.predict(obs, deterministic=True)[0])
-        self.steps.append(model.num_timesteps)
-        self.means.append(float(evaluate(policy, self.envs, self.seed).mean()))
-        self.seconds += time.perf_counter() - start
-        return not (self.stop_at is not None and self.means[-1] >= self.stop_at)
-
-    def solved_step(self, threshold: float):
-        """The first evaluated step whose mean reached `threshold`, or None."""
-        return next((s for s, m in zip(self.steps, self.means) if m >= threshold), None)

@@ -6,10 +6,12 @@ The pieces, each readable on its own:
     episode_weights(rewards, ...)         what multiplies grad log pi(a_t|s_t): G_0 or G_t
     normalize(x)                          (x - mean) / std, safe for one-step batches
     reinforce_loss(log_probs, weights)    -sum_t log pi(a_t|s_t) * weight_t
-    ObservationEncoder                    Discrete -> one-hot, MultiDiscrete -> one-hots, Box
     CategoricalPolicy                     observation -> logits -> Categorical distribution
+    Episode                               one episode's observations, actions and rewards
     REINFORCE                             the agent: learn / predict / save / load (SB3 verbs)
-    evaluate_policy                       mean return of n evaluation episodes
+
+Observations become network inputs with `rlcourse.deep.common.encode`, and
+`rlcourse.deep.common.evaluate_policy` measures a trained agent.
 
 S&B's box (REINFORCE: Monte-Carlo Policy-Gradient Control (episodic) for pi_*)::
 
@@ -50,6 +52,7 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from rlcourse.deep.common import encode, feature_size, is_single, make_env
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.errors import UsageError
 from rlcourse.progress import progress
@@ -119,47 +122,10 @@ def reinforce_loss(log_probs: torch.Tensor, weights) -> torch.Tensor:
 
 # --- policy -----------------------------------------------------------------------------------
 
-class ObservationEncoder:
-    """Turns a batch of observations into a float tensor a network can read.
-
-    ``Discrete(n)`` -> one-hot of length n (seed 000's ``torch.eye(n_states)[state]``);
-    ``MultiDiscrete(nvec)`` -> the one-hots of each component, concatenated;
-    ``Box`` -> the values as float32, flattened.
-    """
-
-    def __init__(self, space: spaces.Space):
-        self.space = space
-        if isinstance(space, spaces.Discrete):
-            self.size = int(space.n)
-        elif isinstance(space, spaces.MultiDiscrete):
-            if space.nvec.ndim != 1:
-                raise UsageError("only 1-D MultiDiscrete observation spaces are supported; "
-                                 "flatten the observation with gymnasium.wrappers.FlattenObservation")
-            self.size = int(space.nvec.sum())
-            self._offsets = torch.as_tensor(np.concatenate([[0], np.cumsum(space.nvec)[:-1]]))
-        elif isinstance(space, spaces.Box):
-            self.size = int(np.prod(space.shape))
-        else:
-            raise UsageError(f"cannot encode a {type(space).__name__} observation space: use "
-                             "Discrete, MultiDiscrete or Box (or wrap the environment)")
-
-    def __call__(self, observations) -> torch.Tensor:
-        """`observations`: a batch (first axis) of observations from the space."""
-        if isinstance(self.space, spaces.Discrete):
-            index = torch.as_tensor(np.asarray(observations) - self.space.start, dtype=torch.long)
-            return nn.functional.one_hot(index.reshape(-1), self.size).float()
-        if isinstance(self.space, spaces.MultiDiscrete):
-            values = torch.as_tensor(np.asarray(observations) - self.space.start, dtype=torch.long)
-            values = values.reshape(-1, len(self.space.nvec))
-            out = torch.zeros(values.shape[0], self.size)
-            out.scatter_(1, values + self._offsets, 1.0)
-            return out
-        values = torch.as_tensor(np.asarray(observations), dtype=torch.float32)
-        return values.reshape(-1, self.size)
-
-
 class CategoricalPolicy(nn.Module):
-    """pi(a|s, theta): an MLP from the encoded observation to one logit per action.
+    """pi(a|s, theta): an MLP from the encoded observation (`rlcourse.deep.common.encode`:
+    one-hot for a Discrete space, as seed 000's ``torch.eye(n_states)[state]``) to one logit
+    per action.
 
     With ``hidden_sizes=()`` it is a single linear layer followed by a softmax, which is
     seed 000's ``PolicyNet`` for FrozenLake. Logits (not probabilities) are returned, and
@@ -173,16 +139,21 @@ class CategoricalPolicy(nn.Module):
         if not isinstance(action_space, spaces.Discrete):
             raise UsageError(f"CategoricalPolicy needs a Discrete action space, got "
                              f"{action_space}; REINFORCE here handles discrete actions only")
-        self.encoder = ObservationEncoder(observation_space)
+        self.observation_space = observation_space
+        self.n_features = feature_size(observation_space)
         self.n_actions = int(action_space.n)
         self.action_start = int(action_space.start)
-        self.net = mlp([self.encoder.size, *hidden_sizes, self.n_actions], activation=activation)
+        self.net = mlp([self.n_features, *hidden_sizes, self.n_actions], activation=activation)
+
+    def encode(self, observations) -> torch.Tensor:
+        """A batch of observations as the network's float32 inputs."""
+        return torch.from_numpy(encode(self.observation_space, observations))
 
     def forward(self, observations) -> torch.Tensor:
         """Logits, shape (batch, n_actions)."""
         if not isinstance(observations, torch.Tensor) or observations.dtype != torch.float32 \
-                or observations.shape[-1] != self.encoder.size:
-            observations = self.encoder(observations)
+                or observations.shape[-1] != self.n_features:
+            observations = self.encode(observations)
         return self.net(observations)
 
     def distribution(self, observations) -> torch.distributions.Categorical:
@@ -201,7 +172,6 @@ class Episode:
     observations: np.ndarray
     actions: np.ndarray
     rewards: np.ndarray
-    truncated: bool = False
 
     @property
     def total_return(self) -> float:
@@ -258,7 +228,7 @@ def _make_envs(env, n):
         return [gym.make(env) for _ in range(n)]
     if isinstance(env, (list, tuple)):
         return list(env)
-    return [env]
+    return [make_env(env)]
 
 
 class REINFORCE:
@@ -268,7 +238,7 @@ class REINFORCE:
 
         agent = REINFORCE("CartPole-v1", returns="reward_to_go", baseline=True, seed=0)
         agent.learn(total_episodes=500)
-        action, _ = agent.predict(obs, deterministic=True)
+        action, _ = agent.predict(obs, deterministic=True)    # the most probable action
         agent.save("cartpole.pt"); agent = REINFORCE.load("cartpole.pt", env="CartPole-v1")
 
     `env` is a Gymnasium id (then `batch_episodes` copies run side by side, one network
@@ -278,7 +248,8 @@ class REINFORCE:
     `observation_space` and `action_space`. Keyword arguments are the fields of `Config`.
 
     After each gradient step, ``history`` holds one row per episode: ``episode``,
-    ``timesteps`` (cumulative), ``return`` and ``length``.
+    ``timesteps`` (cumulative), ``return`` and ``length``; ``episodes_done`` and
+    ``num_timesteps`` count the episodes and environment steps trained.
     """
 
     def __init__(self, env=None, *, observation_space=None, action_space=None, **config):
@@ -308,10 +279,10 @@ class REINFORCE:
         self.optimizer = self._optimizer(self.policy.parameters(), c.lr)
         self.value = None
         if c.baseline:
-            self.value = mlp([self.policy.encoder.size, *c.hidden_sizes, 1], activation=activation)
+            self.value = mlp([self.policy.n_features, *c.hidden_sizes, 1], activation=activation)
             self.value_optimizer = self._optimizer(self.value.parameters(), c.baseline_lr)
         self.episodes_done = 0
-        self.timesteps_done = 0
+        self.num_timesteps = 0
         self.updates_done = 0
         self.history: list[dict] = []
         self._seeded_envs = False
@@ -335,9 +306,12 @@ class REINFORCE:
         return index.numpy() + self.policy.action_start
 
     def predict(self, observation, deterministic: bool = False):
-        """SB3's ``predict``: ``(action, None)`` for one observation (or a batch of them)."""
+        """SB3's ``predict``: ``(action, None)`` for one observation (or a batch of them).
+
+        A sample from pi (the default, as in SB3), or its most probable action.
+        """
         observation = np.asarray(observation)
-        single = observation.shape == self.observation_space.shape
+        single = is_single(self.observation_space, observation)
         actions = self.act(observation[None] if single else observation, deterministic)
         return (actions[0] if single else actions), None
 
@@ -362,7 +336,6 @@ class REINFORCE:
             observations.append(env.reset(seed=seed)[0])
         self._seeded_envs = True
         traces = [([], [], []) for _ in envs]
-        truncated = [False] * len(envs)
         active = list(range(len(envs)))
         while active:
             actions = self.act(np.stack([observations[i] for i in active]))
@@ -373,13 +346,11 @@ class REINFORCE:
                 traces[i][1].append(action)
                 traces[i][2].append(reward)
                 observations[i] = obs
-                if term or trunc:
-                    truncated[i] = bool(trunc and not term)
-                else:
+                if not (term or trunc):
                     still.append(i)
             active = still
-        return [Episode(np.array(o), np.array(a), np.array(r, dtype=np.float64), tr)
-                for (o, a, r), tr in zip(traces, truncated)]
+        return [Episode(np.array(o), np.array(a), np.array(r, dtype=np.float64))
+                for o, a, r in traces]
 
     # learning --------------------------------------------------------------------------
 
@@ -397,7 +368,7 @@ class REINFORCE:
         if self.value is not None:
             observations = np.concatenate([e.observations for e in episodes])
             with torch.no_grad():
-                weights = targets - self.value(self.policy.encoder(observations)).squeeze(-1)
+                weights = targets - self.value(self.policy.encode(observations)).squeeze(-1)
         if c.normalize:
             weights = normalize(weights)
         return targets, weights
@@ -416,7 +387,7 @@ class REINFORCE:
         actions = torch.as_tensor(np.concatenate([e.actions for e in episodes])
                                   - self.policy.action_start, dtype=torch.long)
         targets, weights = self.weights(episodes)
-        encoded = self.policy.encoder(observations)
+        encoded = self.policy.encode(observations)
         distribution = self.policy.distribution(encoded)
         log_probs = distribution.log_prob(actions)
         entropy = distribution.entropy().mean()
@@ -434,8 +405,8 @@ class REINFORCE:
         self.updates_done += 1
         for e in episodes:
             self.episodes_done += 1
-            self.timesteps_done += len(e)
-            self.history.append({"episode": self.episodes_done, "timesteps": self.timesteps_done,
+            self.num_timesteps += len(e)
+            self.history.append({"episode": self.episodes_done, "timesteps": self.num_timesteps,
                                  "return": e.total_return, "length": len(e)})
         return stats
 
@@ -451,12 +422,12 @@ class REINFORCE:
         budget = total_episodes if total_episodes is not None else total_timesteps
         if budget < 1:
             raise UsageError(f"the training budget must be at least 1, got {budget}")
-        start_episodes, start_steps = self.episodes_done, self.timesteps_done
+        start_episodes, start_steps = self.episodes_done, self.num_timesteps
         bar = progress(total=budget, desc="REINFORCE", unit="ep" if total_episodes else "step",
                        **({} if progress_bar else {"disable": True}))
         while True:
             done_e = self.episodes_done - start_episodes
-            done_s = self.timesteps_done - start_steps
+            done_s = self.num_timesteps - start_steps
             if (total_episodes is not None and done_e >= total_episodes) or \
                     (total_timesteps is not None and done_s >= total_timesteps):
                 break
@@ -465,7 +436,7 @@ class REINFORCE:
                 n = min(n, total_episodes - done_e)
             self.update(self.collect(n))
             now = (self.episodes_done - start_episodes) if total_episodes is not None \
-                else (self.timesteps_done - start_steps)
+                else (self.num_timesteps - start_steps)
             bar.update(min(now, budget) - bar.n)
             if callback is not None and callback(self) is False:
                 break
@@ -479,7 +450,7 @@ class REINFORCE:
         state = {"kind": "rlcourse.REINFORCE", "config": asdict(self.config),
                  "observation_space": self.observation_space, "action_space": self.action_space,
                  "policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
-                 "counters": {"episodes": self.episodes_done, "timesteps": self.timesteps_done,
+                 "counters": {"episodes": self.episodes_done, "timesteps": self.num_timesteps,
                               "updates": self.updates_done},
                  "history": self.history, "generator": self.generator.get_state()}
         if self.value is not None:
@@ -505,51 +476,12 @@ class REINFORCE:
             agent.value.load_state_dict(state["value"])
             agent.value_optimizer.load_state_dict(state["value_optimizer"])
         counters = state["counters"]
-        agent.episodes_done, agent.timesteps_done = counters["episodes"], counters["timesteps"]
+        agent.episodes_done, agent.num_timesteps = counters["episodes"], counters["timesteps"]
         agent.updates_done = counters["updates"]
         agent.history = list(state["history"])
         agent.generator.set_state(state["generator"])
         return agent
 
 
-# --- evaluation -------------------------------------------------------------------------------
-
-def evaluate_policy(agent, env, n_episodes: int = 20, deterministic: bool = True,
-                    seed: int | None = None) -> np.ndarray:
-    """The returns of `n_episodes` evaluation episodes (SB3's ``evaluate_policy``).
-
-    `agent` has ``act(observations, deterministic)`` (a `REINFORCE`); `env` is an id (then
-    `n_episodes` copies run side by side) or an environment (episodes one after another).
-    Episode i is reset with ``seed + i`` when `seed` is given.
-    """
-    if n_episodes < 1:
-        raise UsageError(f"n_episodes must be at least 1, got {n_episodes}")
-    envs = [gym.make(env) for _ in range(n_episodes)] if isinstance(env, str) else [env]
-    returns = []
-    while len(returns) < n_episodes:
-        batch = envs[: n_episodes - len(returns)]
-        observations, totals = [], np.zeros(len(batch))
-        for i, e in enumerate(batch):
-            s = None if seed is None else seed + len(returns) + i
-            observations.append(e.reset(seed=s)[0])
-        active = list(range(len(batch)))
-        while active:
-            actions = agent.act(np.stack([observations[i] for i in active]), deterministic)
-            still = []
-            for i, action in zip(active, actions):
-                obs, reward, term, trunc, _ = batch[i].step(action.item())
-                totals[i] += reward
-                observations[i] = obs
-                if not (term or trunc):
-                    still.append(i)
-            active = still
-        returns += totals.tolist()
-    if isinstance(env, str):
-        for e in envs:
-            e.close()
-    return np.array(returns)
-
-
 __all__ = ["returns_to_go", "episode_weights", "normalize", "reinforce_loss",
-           "ObservationEncoder", "CategoricalPolicy", "Episode", "Config", "REINFORCE",
-           "evaluate_policy", "RETURN_MODES"]
+           "CategoricalPolicy", "Episode", "Config", "REINFORCE", "RETURN_MODES"]

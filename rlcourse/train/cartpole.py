@@ -40,6 +40,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from rlcourse.deep.common import Evaluator
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import csv_text, merger
@@ -96,50 +97,29 @@ def _model(algo, variant, seed, env_id="CartPole-v1"):
                      baseline_lr=0.01)
 
 
-def _steps(model):
-    return getattr(model, "num_timesteps", None) or getattr(model, "timesteps_done", 0)
-
-
-def _greedy(model):
-    if hasattr(model, "act") and not hasattr(model, "num_timesteps"):    # REINFORCE
-        return lambda obs: model.act(obs, deterministic=True)
-    return lambda obs: model.predict(obs, deterministic=True)[0]
-
-
-class CurveLogger:
+class CurveLogger(Evaluator):
     """A `learn` callback: evaluate at every multiple of `every` steps (or the first update
-    after it), keep the rows, save the model at its best evaluation if `save_to` is given."""
+    after it), keep the rows, save the model at its best evaluation if `save_to` is given
+    (`rlcourse.deep.common.Evaluator`, evaluation seeds 10,000 and up)."""
 
     def __init__(self, algo, variant, seed, every, episodes, save_to=None):
-        from rlcourse.deep.dqn import evaluate
-
-        self.evaluate = evaluate
-        self.algo, self.variant, self.seed = algo, variant, seed
-        self.every, self.next_at = every, every
-        self.envs = [gym.make("CartPole-v1") for _ in range(episodes)]
-        self.save_to, self.best = save_to, float("-inf")
-        self.rows, self.start = [], time.perf_counter()
+        super().__init__([gym.make("CartPole-v1") for _ in range(episodes)], every,
+                         seed=10_000, save_to=save_to)
+        self.algo, self.variant, self.run_seed = algo, variant, seed
+        self.rows = []
         self.diagnostics = []        # DQN only: loss and Q-values at each evaluation
-        self.start_states = np.stack([env.reset(seed=10_000 + i)[0]
+        self.start_states = np.stack([env.reset(seed=self.seed + i)[0]
                                       for i, env in enumerate(self.envs)])
 
-    def __call__(self, model):
-        steps = _steps(model)
-        if steps < self.next_at:
-            return True
-        while self.next_at <= steps:
-            self.next_at += self.every
-        mean = float(self.evaluate(_greedy(model), self.envs, seed=10_000).mean())
-        self.rows.append({"algo": self.algo, "variant": self.variant, "seed": self.seed,
+    def evaluate(self, model):
+        mean = super().evaluate(model)
+        steps = model.num_timesteps
+        self.rows.append({"algo": self.algo, "variant": self.variant, "seed": self.run_seed,
                           "step": steps, "mean_return": round(mean, 2),
                           "seconds": round(time.perf_counter() - self.start, 2)})
         if self.algo == "dqn":
             self.diagnostics.append(self._diagnose(model, steps, mean))
-        if self.save_to is not None and mean > self.best:
-            self.best = mean
-            model.save(self.save_to)
-        return True
-
+        return mean
 
     def _diagnose(self, model, steps, mean):
         """The DQN's loss and Q-values at this evaluation (see the module docstring)."""
@@ -150,7 +130,7 @@ class CurveLogger:
         def average(values):
             return round(float(np.mean([values[i] for i in recent])), 4) if recent else ""
 
-        return {"variant": self.variant, "seed": self.seed, "step": steps,
+        return {"variant": self.variant, "seed": self.run_seed, "step": steps,
                 "mean_return": round(mean, 2), "loss": average(model.losses),
                 "q_batch": average(model.q_means),
                 "q_start": round(float(q_start.max(axis=1).mean()), 4),
@@ -193,7 +173,8 @@ def _train(args, timesteps, run):
             run.path("dqn_diagnostics.csv").write_text(csv_text(diagnostics,
                                                                 DIAGNOSTIC_COLUMNS))
         best = max(logger.rows, key=lambda r: r["mean_return"]) if logger.rows else None
-        summary[str(seed)] = {"steps": _steps(model), "best_eval": best and best["mean_return"],
+        summary[str(seed)] = {"steps": model.num_timesteps,
+                              "best_eval": best and best["mean_return"],
                               "best_step": best and best["step"],
                               "final_eval": logger.rows[-1]["mean_return"] if logger.rows else None,
                               "seconds": round(time.perf_counter() - logger.start, 1)}

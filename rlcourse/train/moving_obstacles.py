@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 import rlcourse.envs  # noqa: F401  (registers the ids)
+from rlcourse.deep.common import Evaluator, evaluate
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import csv_text
@@ -50,25 +51,34 @@ def add_arguments(parser):
 
 
 def evaluate_outcomes(policy, envs, seed=20_000):
-    """Run one episode per env side by side: (returns, reached the goal, collided)."""
-    observations = [env.reset(seed=seed + i)[0] for i, env in enumerate(envs)]
-    returns = np.zeros(len(envs))
-    success = np.zeros(len(envs), dtype=bool)
-    collision = np.zeros(len(envs), dtype=bool)
-    alive = list(range(len(envs)))
-    while alive:
-        actions = policy(np.stack([observations[i] for i in alive]))
-        still = []
-        for i, action in zip(alive, actions):
-            observations[i], reward, terminated, truncated, info = envs[i].step(int(action))
-            returns[i] += reward
-            if terminated:
-                collision[i] = info["collision"]
-                success[i] = not info["collision"]
-            elif not truncated:
-                still.append(i)
-        alive = still
-    return returns, success, collision
+    """Run one episode per env side by side: (returns, reached the goal, collided).
+
+    An episode that terminates ends at the goal or in a collision (``info["collision"]``);
+    one cut off by the time limit did neither.
+    """
+    returns, terminated, infos = evaluate(policy, envs, seed, outcomes=True)
+    collision = np.array([t and bool(info["collision"]) for t, info in zip(terminated, infos)],
+                         dtype=bool)
+    return returns, terminated & ~collision, collision
+
+
+class OutcomeLogger(Evaluator):
+    """A `learn` callback (`rlcourse.deep.common.Evaluator`): every `every` steps the greedy
+    policy plays one episode in each of `envs` (seeds 20,000 and up); one row of mean return,
+    success and collision rates per evaluation; the model saved at its best mean return."""
+
+    def __init__(self, run_seed, envs, every, save_to=None):
+        super().__init__(envs, every, seed=20_000, save_to=save_to)
+        self.run_seed, self.rows = run_seed, []
+
+    def evaluate(self, model):
+        returns, success, collision = evaluate_outcomes(
+            lambda obs: model.predict(obs, deterministic=True)[0], self.envs, self.seed)
+        self.rows.append({"seed": self.run_seed, "step": model.num_timesteps,
+                          "mean_return": round(float(returns.mean()), 4),
+                          "success": round(float(success.mean()), 4),
+                          "collision": round(float(collision.mean()), 4)})
+        return float(returns.mean())
 
 
 def run(args):
@@ -86,27 +96,11 @@ def _train(args, run):
     envs = [gym.make(ENV_ID) for _ in range(args.eval_episodes)]
     rows, summary = [], {}
     for i, seed in enumerate(args.seeds):
-        start, best, next_at = time.perf_counter(), -np.inf, args.eval_every
+        start = time.perf_counter()
         save_to = run.path("moving_obstacles_a2c.pt") if args.save_policy and i == 0 else None
-
-        def callback(model):
-            nonlocal best, next_at
-            if model.num_timesteps < next_at:
-                return True
-            while next_at <= model.num_timesteps:
-                next_at += args.eval_every
-            returns, success, collision = evaluate_outcomes(
-                lambda obs: model.predict(obs, deterministic=True)[0], envs)
-            rows.append({"seed": seed, "step": model.num_timesteps,
-                         "mean_return": round(float(returns.mean()), 4),
-                         "success": round(float(success.mean()), 4),
-                         "collision": round(float(collision.mean()), 4)})
-            if save_to is not None and returns.mean() > best:
-                best = returns.mean()
-                model.save(save_to)
-            return True
-
-        A2C(ENV_ID, seed=seed).learn(args.timesteps, callback=callback, progress_bar=False)
+        logger = OutcomeLogger(seed, envs, args.eval_every, save_to)
+        A2C(ENV_ID, seed=seed).learn(args.timesteps, callback=logger, progress_bar=False)
+        rows += logger.rows
         run.path("moving_obstacles.csv").write_text(csv_text(rows, COLUMNS))  # finished seeds
         last = rows[-1]
         summary[str(seed)] = {**{k: last[k] for k in ("mean_return", "success", "collision")},
