@@ -110,7 +110,7 @@ def test_bench_prints_one_json_line(tmp_path, capsys):
     assert main(["bench", "fetchslide", "--episodes", "0", "--json"]) == 2
 
 
-def test_speed_bench_times_the_parts_and_a_layout(tmp_path, capsys):
+def test_speed_bench_times_each_part_of_a_training_cycle():
     from rlcourse.bench import fetchslide_speed
 
     parts = fetchslide_speed.time_parts(repeats=2)
@@ -118,10 +118,18 @@ def test_speed_bench_times_the_parts_and_a_layout(tmp_path, capsys):
                           "td3_update_ms_1_threads", "td3_update_ms_2_threads",
                           "collect_ms_per_episode"}
     assert all(value > 0 for value in parts.values())
+
+
+def test_speed_bench_layout_row_counts_updates_and_replayed_samples(tmp_path):
+    from rlcourse.bench import fetchslide_speed
+
     row = fetchslide_speed.time_layout(400, 1, 1, 4, tmp_path)
     assert row["steps"] == 400 and row["updates"] == 2 * 40 and row["steps_per_second"] > 0
     # what the layouts differ in: 80 updates of 256 samples for 400 steps
     assert row["updates_per_step"] == 0.2 and row["replayed_samples_per_step"] == 51.2
+
+
+def test_speed_bench_refuses_too_few_steps_and_a_save_path_that_is_not_json(capsys):
     assert main(["bench", "fetchslide-speed", "--steps", "10", "--json"]) == 2
     assert "at least 1000" in capsys.readouterr().err
     assert main(["bench", "fetchslide-speed", "--save", "x.csv", "--json"]) == 2
