@@ -175,3 +175,23 @@ def test_exercises_start_copies_into_my_work(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "copied my-work/02_demo_exercise.ipynb" in result.stdout and "kept your 1" in result.stdout
     assert (tmp_path / "my-work" / "01_demo_exercise.ipynb").read_text() == "the student's work"
+
+
+def test_lab_runs_jupyterlab_from_this_python_without_its_bin_on_path(tmp_path):
+    """`rlcourse lab` runs `python -m jupyterlab` with this Python: a PATH without the
+    environment's bin folder (an environment not activated) must not read as "JupyterLab is
+    not installed"."""
+    small_course(tmp_path)
+    empty = tmp_path / "empty-bin"
+    empty.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(PATH=str(empty), JUPYTER_RUNTIME_DIR=str(tmp_path / ".runtime"))
+    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "lab", "--version"],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "not installed" not in result.stdout + result.stderr
+    import jupyterlab
+
+    assert jupyterlab.__version__ in result.stdout
+    assert lab.jupyter_command([], ROOT, ROOT, as_root=False, display=True)[0][:3] == [
+        sys.executable, "-m", "jupyterlab"]
