@@ -80,12 +80,27 @@ def cmd_lab(args):
 
 # --- exercises --------------------------------------------------------------------------------
 
+def _existing_folder(option, path, what):
+    if not path.is_dir():
+        state = "is a file" if path.exists() else "does not exist"
+        raise UsageError(f"{option} {path} {state}: give {what}")
+
+
 def cmd_exercises(args):
-    from rlcourse import exercises
+    from rlcourse import exercises, validate
 
     root = course_root()
     solutions = Path(args.solutions) if args.solutions else root / "solutions"
     out = Path(args.out) if args.out else root / "exercises"
+    if args.action != "start":
+        _existing_folder("--solutions", solutions, "the folder of solution notebooks")
+        if not any(exercises.solution_paths(solutions)):
+            raise UsageError(f"--solutions {solutions} holds no solution notebook "
+                             f"(NN_name.ipynb): give the folder of solution notebooks")
+    if args.action == "build":
+        validate.output_folder("--out", out)
+    else:
+        _existing_folder("--out", out, "the folder of exercise notebooks")
     if args.action == "start":
         work = root / exercises.WORK_FOLDER
         copied, kept = exercises.start(out, work)
@@ -269,7 +284,10 @@ def main(argv=None):
         # options it does not know (`rlcourse lab --port 8890 notebooks/x.ipynb`)
         args = argparse.Namespace(command="lab", func=cmd_lab, jupyter_args=argv[1:])
     else:
-        args = parse(argv)
+        try:
+            args = parse(argv)
+        except SystemExit as stop:      # argparse's exit: 2 for a usage error, 0 for --help
+            return stop.code
     prog = " ".join(["rlcourse", args.command, *([args.name] if args.command in ("bench", "train")
                                                    else [])])
     try:

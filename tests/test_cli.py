@@ -75,3 +75,78 @@ def test_doctor_names_versions_ci_did_not_test(tmp_path):
     constraints.write_text("# python 3.11\nnumpy==0.0.1\nno-such-package==1.0\n")
     [(name, installed, tested)] = untested_versions(constraints)
     assert (name, tested) == ("numpy", "0.0.1") and installed != "0.0.1"
+
+
+# --- one convention across the commands (rlcourse.arguments) -----------------------------------
+
+def plugin_parsers():
+    """``(COMMAND NAME, its parser)`` for every bench and train command, options added."""
+    from rlcourse.cli import _plugins
+
+    for group in ("bench", "train"):
+        for name in _plugins(f"rlcourse.{group}"):
+            yield f"{group} {name}", build_parser([group, name]).commands[(group, name)]
+
+
+#: spellings of ideas that have one name: the step budget is --steps
+RETIRED = {"--timesteps", "--total-timesteps", "--total-steps", "--n-steps", "--num-steps",
+           "--n-seeds", "--num-seeds", "--output", "--outdir", "--out-dir"}
+
+
+@pytest.mark.parametrize("command, parser", list(plugin_parsers()), ids=lambda x: x
+                         if isinstance(x, str) else "")
+def test_every_command_spells_each_idea_the_same_way(command, parser):
+    options = {s: action for action in parser._actions for s in action.option_strings}
+    assert not RETIRED & set(options), f"{command}: use --steps, --seeds, --out"
+    assert "--json" in options, f"{command} has no --json"
+    assert not ("--seed" in options and "--seeds" in options), \
+        f"{command}: --seed (one seed for the whole command) or --seeds (one run per seed)"
+    if "--seeds" in options:   # a list of seeds, one run each, never a count
+        seeds = options["--seeds"]
+        assert seeds.option_strings == ["--seeds"] and seeds.nargs == "+" \
+            and seeds.type is int and isinstance(seeds.default, list), command
+    if "--seed" in options:    # one seed
+        assert options["--seed"].nargs is None and options["--seed"].type is int, command
+    if "--out" in options:     # a folder, checked before any work
+        assert options["--out"].metavar == "DIR", f"{command}: --out is a folder"
+    for option, action in options.items():
+        if option in ("--seed", "--seeds") and command != "train fetchslide":
+            assert action.__class__.__name__ == "checked(seed)", f"{command} {option} unchecked"
+
+
+def test_the_convention_test_sees_a_retired_name():
+    import argparse
+
+    from rlcourse.bench import _cartpole
+
+    parser = argparse.ArgumentParser()
+    _cartpole.add_arguments(parser, steps=10)
+    parser.add_argument("--total-timesteps", type=int)
+    parser.add_argument("--json", action="store_true")
+    with pytest.raises(AssertionError, match="use --steps"):
+        test_every_command_spells_each_idea_the_same_way("demo", parser)
+
+
+def test_a_plugin_is_imported_for_its_own_subcommand_only():
+    """An option's value equal to a plugin's name (``--out fetchslide``) imports nothing."""
+    code = ("import sys; from rlcourse.cli import build_parser; "
+            "build_parser(['train', 'cartpole', '--out', 'fetchslide', '--seeds', '0']); "
+            "print(' '.join(m for m in sys.modules if m.startswith('rlcourse.')))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    imported = result.stdout.split()
+    assert "rlcourse.train.cartpole" in imported
+    assert not [m for m in imported if "fetchslide" in m], imported
+
+
+def test_train_commands_print_json_as_bench_commands_do(tmp_path, capsys):
+    import json
+
+    from rlcourse.cli import main
+
+    assert main(["train", "sarsa-schedules", "--seeds", "0", "--episodes-scale", "0.0002",
+                 "--out", str(tmp_path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["out"] == str(tmp_path / "sarsa_schedules.json")
+    assert (tmp_path / "sarsa_schedules.json").exists()

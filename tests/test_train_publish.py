@@ -28,7 +28,7 @@ DATA = _runs.PACKAGE_DATA
 CASES = {
     "sarsa-schedules": (["--seeds", "0", "--episodes-scale", "0.001"],
                         ["frozenlake/sarsa_schedules.json"], ("sarsa_schedules", "train"), 2),
-    "reinforce-frozenlake": (["--lrs", "0.1", "--seeds", "1", "--episodes", "50"],
+    "reinforce-frozenlake": (["--lrs", "0.1", "--seeds", "0", "--episodes", "50"],
                              ["reinforce/frozenlake.json"], ("reinforce_frozenlake", "train_run"),
                              2),
     "reinforce-soccer": (["--seeds", "0", "--episodes", "20", "--eval-every", "10",
@@ -38,13 +38,13 @@ CASES = {
                                     ["reinforce/cartpole_variants.json"],
                                     ("reinforce_cartpole_variants", "REINFORCE"), 2),
     "dqn-grids": (["--env", "robot", "--methods", "q-learning", "--seeds", "0",
-                   "--timesteps", "1000"],
+                   "--steps", "1000"],
                   ["dqn_grids/grids.csv"], ("dqn_grids", "greedy_score"), 2),
-    "cartpole": (["--algo", "dqn", "--seeds", "0", "--timesteps", "600", "--eval-every", "200",
+    "cartpole": (["--algo", "dqn", "--seeds", "0", "--steps", "600", "--eval-every", "200",
                   "--eval-episodes", "2", "--save-policy"],
                  ["cartpole/curves.csv", "cartpole/dqn_diagnostics.csv", "cartpole/dqn.pt"],
                  ("cartpole", "CurveLogger._diagnose"), 2),
-    "moving-obstacles": (["--seeds", "0", "--timesteps", "200", "--eval-every", "40",
+    "moving-obstacles": (["--seeds", "0", "--steps", "200", "--eval-every", "40",
                           "--eval-episodes", "2", "--save-policy"],
                          ["moving_obstacles/moving_obstacles.csv",
                           "moving_obstacles/moving_obstacles_a2c.pt"],
@@ -59,15 +59,14 @@ def snapshot(folder):
 
 
 def destination(tmp_path, name, shipped):
-    """A copy of the shipped files (and their sidecars) as the destination; its --out."""
+    """A copy of the shipped files (and their sidecars) as the destination folder."""
     folder = tmp_path / "destination"
     folder.mkdir()
     for relative in shipped:
         for path in (DATA / relative, Path(str(DATA / relative) + _runs.SUFFIX)):
             if path.exists():
                 shutil.copy(path, folder / path.name)
-    single = len(shipped) == 1 and shipped[0].endswith(".json")
-    return folder, str(folder / Path(shipped[0]).name) if single else str(folder)
+    return folder, str(folder)
 
 
 class Injected(RuntimeError):
@@ -129,7 +128,7 @@ def test_a_rerun_of_one_seed_keeps_the_other_rows_and_their_provenance(tmp_path)
     folder, out = destination(tmp_path, "dqn-grids", ["dqn_grids/grids.csv"])
     shipped = dqn_grids.load_curves(folder / "grids.csv")
     assert main(["train", "dqn-grids", "--env", "robot", "--methods", "q-learning", "--seeds",
-                 "0", "--timesteps", "1000", "--out", out]) == 0
+                 "0", "--steps", "1000", "--out", out]) == 0
     rows = dqn_grids.load_curves(folder / "grids.csv")
     ours = [(r["step"], r["mean_return"]) for r in rows
             if (r["env"], r["method"], r["seed"]) == ("robot", "q-learning", 0)]
@@ -144,15 +143,15 @@ def test_a_rerun_of_one_seed_keeps_the_other_rows_and_their_provenance(tmp_path)
 
 def test_the_shipped_data_needs_publish_and_out_is_required(tmp_path, capsys):
     before = snapshot(DATA)
-    shipped = DATA / "frozenlake" / "sarsa_schedules.json"
-    assert main(["train", "sarsa-schedules", "--seeds", "0", "--out", str(shipped)]) == 2
+    assert main(["train", "sarsa-schedules", "--seeds", "0", "--out",
+                 str(DATA / "frozenlake")]) == 2
     assert "add --publish" in capsys.readouterr().err
     relative = os.path.relpath(DATA / "cartpole", tmp_path)      # a relative --out too
     os.chdir(tmp_path)
     try:
         assert main(["train", "cartpole", "--algo", "dqn", "--out", relative]) == 2
         assert "inside the course's shipped data" in capsys.readouterr().err
-        assert main(["train", "sarsa-schedules", "--out", str(tmp_path / "x.json"),
+        assert main(["train", "sarsa-schedules", "--out", str(tmp_path / "x"),
                      "--run-dir", str(DATA / "runs")]) == 2
         assert "--run-dir" in capsys.readouterr().err
     finally:
@@ -160,20 +159,25 @@ def test_the_shipped_data_needs_publish_and_out_is_required(tmp_path, capsys):
     for command in (["train", "reinforce-soccer"], ["train", "reinforce-frozenlake"],
                     ["train", "reinforce-cartpole-variants"], ["train", "sarsa-schedules"],
                     ["train", "moving-obstacles"], ["train", "dqn-grids", "--env", "taxi"]):
-        with pytest.raises(SystemExit):
-            main([*command, "--seeds", "1"] if command[1] != "reinforce-frozenlake" else command)
+        assert main([*command, "--seeds", "1"]) == 2
         assert "--out" in capsys.readouterr().err
     assert snapshot(DATA) == before
 
 
-def test_out_names_a_file_or_a_folder_as_the_command_needs(tmp_path):
+def test_out_is_a_folder_where_no_folder_takes_the_place_of_a_file(tmp_path):
     parser = argparse.ArgumentParser()
     _runs.add_arguments(parser, "")
-    with pytest.raises(UsageError, match="is a folder"):
-        _runs.Run("x", parser.parse_args(["--out", str(tmp_path)]), [0], out_is_file=True)
+    (tmp_path / "r.json").mkdir()
+    with pytest.raises(UsageError, match="is a folder, where this command publishes a file"):
+        _runs.Run("x", parser.parse_args(["--out", str(tmp_path)]), [0], ["r.json"])
     (tmp_path / "file").write_text("")
+    args = parser.parse_args(["--out", str(tmp_path)])
+    args.out = str(tmp_path / "file")             # made a file after the arguments were read
     with pytest.raises(UsageError, match="is a file"):
-        _runs.Run("x", parser.parse_args(["--out", str(tmp_path / "file")]), [0])
+        _runs.Run("x", args, [0])
+    with pytest.raises(UsageError, match="repeated"):
+        _runs.Run("x", parser.parse_args(["--out", str(tmp_path)]), [1, 1])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "r.json"]
 
 
 def test_write_atomic_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
@@ -229,7 +233,7 @@ def test_a_killed_training_process_leaves_the_destination_untouched(tmp_path):
     before = snapshot(folder)
     run_dir = tmp_path / "run"
     code = ("from rlcourse.cli import main; main(['train', 'cartpole', '--algo', 'dqn', "
-            f"'--timesteps', '200000', '--eval-every', '100', '--eval-episodes', '1', "
+            f"'--steps', '200000', '--eval-every', '100', '--eval-episodes', '1', "
             f"'--save-policy', '--out', {out!r}, '--run-dir', {str(run_dir)!r}])")
     process = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)
     try:

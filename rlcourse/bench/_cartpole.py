@@ -11,19 +11,20 @@ import time
 import gymnasium as gym
 import torch
 
+from rlcourse import arguments
 from rlcourse.errors import UsageError
 
 
-def add_arguments(parser, total_timesteps):
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
+def add_arguments(parser, steps):
+    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0, 1, 2],
                         help="one training run per seed (default: 0 1 2)")
-    parser.add_argument("--total-timesteps", type=int, default=total_timesteps,
-                        help=f"environment steps per run (default: {total_timesteps})")
-    parser.add_argument("--eval-every", type=int, default=2_000,
+    parser.add_argument("--steps", type=int, action=arguments.COUNT, default=steps,
+                        help=f"environment steps per run (default: {steps})")
+    parser.add_argument("--eval-every", type=int, action=arguments.COUNT, default=2_000,
                         help="evaluate every this many environment steps (default: 2000)")
-    parser.add_argument("--eval-episodes", type=int, default=20,
+    parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT, default=20,
                         help="greedy episodes per evaluation (default: 20)")
-    parser.add_argument("--threshold", type=float, default=475.0,
+    parser.add_argument("--threshold", type=float, action=arguments.FINITE, default=475.0,
                         help="mean return that counts as solved (default: 475)")
     parser.add_argument("--stop-when-solved", action="store_true",
                         help="stop a run at its first solved evaluation (steps then says "
@@ -31,12 +32,9 @@ def add_arguments(parser, total_timesteps):
 
 
 def check_arguments(args):
-    for name in ("total_timesteps", "eval_every", "eval_episodes"):
-        if getattr(args, name) < 1:
-            raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, "
-                             f"got {getattr(args, name)}")
     if len(set(args.seeds)) != len(args.seeds):
-        raise UsageError(f"--seeds has repeated seeds: {args.seeds}")
+        raise UsageError(f"--seeds {' '.join(map(str, args.seeds))}: a seed is repeated; "
+                         f"give each seed once")
 
 
 def run_seeds(args, make_model, make_evaluator):
@@ -54,7 +52,7 @@ def run_seeds(args, make_model, make_evaluator):
         evaluator = make_evaluator(
             [gym.make("CartPole-v1") for _ in range(args.eval_episodes)], every=args.eval_every,
             stop_at=args.threshold if args.stop_when_solved else None)
-        model = make_model(seed).learn(args.total_timesteps, callback=evaluator,
+        model = make_model(seed).learn(args.steps, callback=evaluator,
                                        progress_bar=False)
         results[str(seed)] = {
             "solved_step": evaluator.solved_step(args.threshold),

@@ -14,7 +14,7 @@ HELP = "train A2C on CartPole-v1 per seed: steps to a mean evaluation return of 
 
 
 def add_arguments(parser):
-    _cartpole.add_arguments(parser, total_timesteps=200_000)
+    _cartpole.add_arguments(parser, steps=200_000)
 
 
 def run(args):

@@ -20,7 +20,7 @@ HELP = "train DQN on CartPole-v1 per seed: steps to a mean evaluation return of 
 
 
 def add_arguments(parser):
-    _cartpole.add_arguments(parser, total_timesteps=50_000)
+    _cartpole.add_arguments(parser, steps=50_000)
 
 
 def run(args):

@@ -30,6 +30,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 
+from rlcourse import arguments
 from rlcourse.deep.common import evaluate
 from rlcourse.deep.reinforce import REINFORCE
 from rlcourse.errors import UsageError
@@ -50,16 +51,19 @@ BEST = dict(returns="reward_to_go", gamma=0.99, normalize=True, baseline=True,
 
 
 def add_arguments(parser):
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], metavar="S",
+    parser.add_argument("--seeds", type=int, nargs="+", action=arguments.SEED, default=[0, 1, 2],
+                        metavar="S",
                         help="training seeds (default: 0 1 2)")
-    parser.add_argument("--episodes", type=int, default=1000,
+    parser.add_argument("--episodes", type=int, action=arguments.COUNT, default=1000,
                         help="training episodes per seed (default 1000)")
-    parser.add_argument("--eval-every", type=int, default=EVAL_EVERY,
+    parser.add_argument("--eval-every", type=int, action=arguments.COUNT, default=EVAL_EVERY,
                         help=f"evaluate every this many episodes (default {EVAL_EVERY}; a "
                              "multiple of the batch of 5 episodes)")
-    parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES,
+    parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT,
+                        default=EVAL_EPISODES,
                         help=f"episodes per evaluation (default {EVAL_EPISODES})")
-    parser.add_argument("--log", metavar="FILE", help="also write every evaluation to FILE (JSON)")
+    parser.add_argument("--log", metavar="FILE", action=arguments.output_file(".json"),
+                        help="also write every evaluation to FILE (JSON)")
 
 
 def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
@@ -95,8 +99,6 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
 
 
 def run(args):
-    if args.episodes < 1 or args.eval_every < 1 or args.eval_episodes < 1:
-        raise UsageError("--episodes, --eval-every and --eval-episodes must be positive")
     torch.set_num_threads(1)
     started, wall, cpu = datetime.now(timezone.utc), time.perf_counter(), time.process_time()
     result, log = {}, {"config": {**BEST, "hidden_sizes": list(BEST["hidden_sizes"])},

@@ -41,6 +41,7 @@ import numpy as np
 import torch
 
 from rlcourse.deep.common import Evaluator
+from rlcourse import arguments
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import csv_text, merger
@@ -68,14 +69,14 @@ def add_arguments(parser):
     parser.add_argument("--algo", choices=ALGOS, required=True, help="the method to train")
     parser.add_argument("--variant", choices=sorted(VARIANTS), default="full",
                         help="DQN ablation (default: full)")
-    parser.add_argument("--seeds", "--seed", type=int, nargs="+", default=[0],
+    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0],
                         help="one run per seed (default: 0)")
-    parser.add_argument("--timesteps", type=int, default=None,
+    parser.add_argument("--steps", type=int, action=arguments.COUNT, default=None,
                         help="environment steps per run (default: dqn 50000, a2c 200000, "
                              "one-step-ac and reinforce 100000)")
-    parser.add_argument("--eval-every", type=int, default=2_000,
+    parser.add_argument("--eval-every", type=int, action=arguments.COUNT, default=2_000,
                         help="evaluate every this many environment steps (default: 2000)")
-    parser.add_argument("--eval-episodes", type=int, default=20,
+    parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT, default=20,
                         help="greedy episodes per evaluation (default: 20)")
     _runs.add_arguments(parser, "folder that receives curves.csv (and the policy) at the end")
     parser.add_argument("--save-policy", action="store_true",
@@ -146,13 +147,11 @@ def _learn(model, algo, timesteps, callback):
 def run(args):
     if args.variant != "full" and args.algo != "dqn":
         raise UsageError(f"--variant {args.variant} is a DQN ablation; use it with --algo dqn")
-    timesteps = args.timesteps or DEFAULT_STEPS[args.algo]
-    for name, value in [("timesteps", timesteps), ("eval-every", args.eval_every),
-                        ("eval-episodes", args.eval_episodes)]:
-        if value < 1:
-            raise UsageError(f"--{name} must be a positive integer, got {value}")
+    timesteps = args.steps or DEFAULT_STEPS[args.algo]
+    files = ["curves.csv", *(["dqn_diagnostics.csv"] if args.algo == "dqn" else []),
+             *([f"{args.algo}.pt"] if args.save_policy else [])]
     torch.set_num_threads(1)
-    with _runs.Run(NAME, args, args.seeds) as run:
+    with _runs.Run(NAME, args, args.seeds, files) as run:
         return _train(args, timesteps, run)
 
 

@@ -25,6 +25,7 @@ import torch
 
 import rlcourse.envs  # noqa: F401  (registers the ids)
 from rlcourse.deep.common import Evaluator, evaluate
+from rlcourse import arguments
 from rlcourse.errors import UsageError
 from rlcourse.train import _runs
 from rlcourse.train._results import csv_text
@@ -38,12 +39,13 @@ COLUMNS = ["seed", "step", "mean_return", "success", "collision"]
 
 
 def add_arguments(parser):
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="one run per seed")
-    parser.add_argument("--timesteps", type=int, default=200_000,
+    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0],
+                        help="one run per seed (default: 0)")
+    parser.add_argument("--steps", type=int, action=arguments.COUNT, default=200_000,
                         help="environment steps per run (default: 200000)")
-    parser.add_argument("--eval-every", type=int, default=10_000,
+    parser.add_argument("--eval-every", type=int, action=arguments.COUNT, default=10_000,
                         help="evaluate every this many steps (default: 10000)")
-    parser.add_argument("--eval-episodes", type=int, default=200,
+    parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT, default=200,
                         help="greedy episodes per evaluation (default: 200)")
     _runs.add_arguments(parser, "folder that receives the CSV and the policy at the end")
     parser.add_argument("--save-policy", action="store_true",
@@ -82,11 +84,9 @@ class OutcomeLogger(Evaluator):
 
 
 def run(args):
-    for name in ("timesteps", "eval_every", "eval_episodes"):
-        if getattr(args, name) < 1:
-            raise UsageError(f"--{name.replace('_', '-')} must be a positive integer")
+    files = ["moving_obstacles.csv", *(["moving_obstacles_a2c.pt"] if args.save_policy else [])]
     torch.set_num_threads(1)
-    with _runs.Run(NAME, args, args.seeds) as run:
+    with _runs.Run(NAME, args, args.seeds, files) as run:
         return _train(args, run)
 
 
@@ -99,7 +99,7 @@ def _train(args, run):
         start = time.perf_counter()
         save_to = run.path("moving_obstacles_a2c.pt") if args.save_policy and i == 0 else None
         logger = OutcomeLogger(seed, envs, args.eval_every, save_to)
-        A2C(ENV_ID, seed=seed).learn(args.timesteps, callback=logger, progress_bar=False)
+        A2C(ENV_ID, seed=seed).learn(args.steps, callback=logger, progress_bar=False)
         rows += logger.rows
         run.path("moving_obstacles.csv").write_text(csv_text(rows, COLUMNS))  # finished seeds
         last = rows[-1]
