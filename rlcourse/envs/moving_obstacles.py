@@ -9,7 +9,8 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
-from rlcourse.envs.robot import ACTION_NAMES, MOVES, draw_grid
+from rlcourse.envs._render import draw_grid, text_grid
+from rlcourse.envs.robot import ACTION_NAMES, MOVES
 
 # An obstacle's possible moves: stay, up, down, left, right.
 OBSTACLE_MOVES = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))
@@ -158,18 +159,6 @@ class MovingObstaclesEnv(gym.Env):
         if self.render_mode == "rgb_array":
             return draw_grid(self.size, self.size, goals=[self.goal], movers=self.obstacles,
                              robot=self.robot)
-        rows = []
-        for r in range(self.size):
-            cells = []
-            for c in range(self.size):
-                if (r, c) == self.robot:
-                    cells.append("X" if self.collision else "R")
-                elif (r, c) in self.obstacles:
-                    cells.append("*")
-                elif (r, c) == self.goal:
-                    cells.append("G")
-                else:
-                    cells.append(".")
-            rows.append(" ".join(cells))
-        header = f"  ({ACTION_NAMES[self.last_action]})\n" if self.last_action is not None else ""
-        return header + "\n".join(rows) + "\n"
+        last = ACTION_NAMES[self.last_action] if self.last_action is not None else None
+        return text_grid(self.size, self.size, [("X" if self.collision else "R", [self.robot]),
+                                                ("*", self.obstacles), ("G", [self.goal])], last)

@@ -8,6 +8,8 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
+from rlcourse.envs._render import draw_grid, text_grid
+
 # FrozenLake's numbering, as in rlcourse.envs.gridworld (the sheet's code uses 0 up, 1 down,
 # 2 left, 3 right).
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
@@ -23,47 +25,6 @@ DEFAULT_MAP = (
     ".#.O.",
     "O....",
 )
-
-COLOURS = {
-    "floor": (236, 236, 228), "line": (190, 190, 180), "obstacle": (70, 70, 80),
-    "object": (236, 170, 20), "robot": (40, 100, 220), "goal": (60, 170, 80),
-    "moving": (210, 60, 50),
-}
-
-
-def draw_grid(nrow, ncol, cell=32, obstacles=(), objects=(), goals=(), movers=(),
-              robot=None) -> np.ndarray:
-    """An RGB picture (uint8, H x W x 3) of a grid world, `cell` pixels per square.
-
-    Obstacles are dark squares, objects yellow diamonds, goals green squares, moving
-    obstacles red discs and the robot a blue disc; all positions are (row, col).
-    """
-    image = np.empty((nrow * cell, ncol * cell, 3), dtype=np.uint8)
-    image[:] = COLOURS["floor"]
-    image[::cell, :] = COLOURS["line"]
-    image[:, ::cell] = COLOURS["line"]
-    yy, xx = np.mgrid[0:cell, 0:cell] - (cell - 1) / 2
-
-    def paint(position, mask, colour):
-        r, c = position
-        block = image[r * cell:(r + 1) * cell, c * cell:(c + 1) * cell]
-        block[mask] = colour
-
-    square = (np.abs(yy) < cell * 0.42) & (np.abs(xx) < cell * 0.42)
-    diamond = np.abs(yy) + np.abs(xx) < cell * 0.32
-    disc = yy ** 2 + xx ** 2 < (cell * 0.36) ** 2
-    for position in obstacles:
-        paint(position, square, COLOURS["obstacle"])
-    for position in goals:
-        paint(position, square, COLOURS["goal"])
-    for position in objects:
-        paint(position, diamond, COLOURS["object"])
-    for position in movers:
-        paint(position, disc, COLOURS["moving"])
-    if robot is not None:
-        paint(robot, disc, COLOURS["robot"])
-    return image
-
 
 class RobotCollectEnv(gym.Env):
     """
@@ -243,18 +204,6 @@ class RobotCollectEnv(gym.Env):
         if self.render_mode == "rgb_array":
             return draw_grid(self.nrow, self.ncol, obstacles=self.obstacles,
                              objects=remaining, robot=self.position)
-        rows = []
-        for r in range(self.nrow):
-            cells = []
-            for c in range(self.ncol):
-                if (r, c) == self.position:
-                    cells.append("R")
-                elif (r, c) in self.obstacles:
-                    cells.append("#")
-                elif (r, c) in remaining:
-                    cells.append("O")
-                else:
-                    cells.append(".")
-            rows.append(" ".join(cells))
-        header = f"  ({ACTION_NAMES[self.last_action]})\n" if self.last_action is not None else ""
-        return header + "\n".join(rows) + "\n"
+        last = ACTION_NAMES[self.last_action] if self.last_action is not None else None
+        return text_grid(self.nrow, self.ncol, [("R", [self.position]), ("#", self.obstacles),
+                                                ("O", remaining)], last)
