@@ -110,7 +110,7 @@ def test_benchmark_output_format():
     parser = argparse.ArgumentParser()
     a2c_cartpole.add_arguments(parser)
     result = a2c_cartpole.run(parser.parse_args(
-        ["--seeds", "4", "--total-timesteps", "400", "--eval-every", "200",
+        ["--seeds", "4", "--steps", "400", "--eval-every", "200",
          "--eval-episodes", "2"]))
     assert set(result["4"]) >= {"solved_step", "final_eval", "steps", "seconds"}
     assert result["4"]["steps"] == 400

@@ -8,7 +8,7 @@ from gymnasium import spaces
 
 import rlcourse.envs  # noqa: F401
 from rlcourse.deep.common import evaluate
-from rlcourse.deep.dqn import DQN, ReplayBuffer, dqn_targets, linear_schedule
+from rlcourse.deep.dqn import DQN, ReplayBuffer, dqn_targets
 from rlcourse.errors import UsageError
 
 
@@ -39,10 +39,7 @@ def test_replay_buffer_is_a_ring_and_samples_what_it_holds():
 
 
 def test_epsilon_decays_per_environment_step():
-    assert linear_schedule(1.0, 0.1, 100, 0) == 1.0
-    assert linear_schedule(1.0, 0.1, 100, 50) == pytest.approx(0.55)
-    assert linear_schedule(1.0, 0.1, 100, 1000) == pytest.approx(0.1)
-    # epsilon follows the environment steps, whether or not any training happens
+    # epsilon (rlcourse.policies.linear_schedule) follows the environment steps, whether or not any training happens
     seen = []
     model = DQN(gym.make("CartPole-v1"), exploration_fraction=0.5, learning_starts=10 ** 6)
     model.learn(1000, callback=lambda m: seen.append(m.exploration_rate), progress_bar=False)
@@ -156,7 +153,7 @@ def test_benchmark_output_format():
 
     parser = argparse.ArgumentParser()
     dqn_cartpole.add_arguments(parser)
-    args = parser.parse_args(["--seeds", "0", "--total-timesteps", "600", "--eval-every", "300",
+    args = parser.parse_args(["--seeds", "0", "--steps", "600", "--eval-every", "300",
                               "--eval-episodes", "2"])
     result = dqn_cartpole.run(args)
     assert list(result) == ["0"]
@@ -213,7 +210,7 @@ def test_cartpole_training_writes_dqn_diagnostics(tmp_path):
     parser = argparse.ArgumentParser()
     cartpole.add_arguments(parser)
     args = parser.parse_args(["--algo", "dqn", "--variant", "no-target", "--seeds", "3",
-                              "--timesteps", "1500", "--eval-every", "500",
+                              "--steps", "1500", "--eval-every", "500",
                               "--eval-episodes", "3", "--out", str(tmp_path)])
     cartpole.run(args)
     rows = cartpole.load_diagnostics(tmp_path / "dqn_diagnostics.csv")

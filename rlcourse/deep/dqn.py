@@ -33,6 +33,7 @@ from gymnasium import spaces
 
 from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
+from rlcourse.policies import epsilon_greedy, linear_schedule
 from rlcourse.progress import progress
 
 
@@ -101,18 +102,12 @@ def dqn_targets(rewards, next_q_target, terminated, gamma, next_q_online=None):
     return rewards + gamma * (1.0 - terminated) * next_value
 
 
-def linear_schedule(start: float, end: float, duration: int, step: int) -> float:
-    """`start` at step 0, moving linearly to `end` at `duration`, then staying there."""
-    if duration <= 0:
-        return end
-    return start + (end - start) * min(1.0, step / duration)
-
-
 class DQN:
     """Deep Q-network agent for a discrete action space (Mnih et al. 2015).
 
     Algorithm (per environment step t):
-      1. a = random with probability epsilon(t), else argmax_a Q(s, a)
+      1. a = random with probability epsilon(t), else argmax_a Q(s, a), ties at random
+         (`rlcourse.policies.epsilon_greedy`; epsilon(t) a `linear_schedule`)
       2. step the environment, store (s, a, r, s', terminated) in the replay buffer
       3. every `train_freq` steps after `learning_starts`: `gradient_steps` times, sample a
          batch, regress Q(s, a) on y = r + gamma (1 - terminated) max_a' Q_bar(s', a')
@@ -205,14 +200,16 @@ class DQN:
     def predict(self, obs, deterministic: bool = False):
         """The action for `obs` (or actions for a batch) and ``None`` (SB3's signature).
 
-        Deterministic: argmax_a Q(obs, a). Otherwise (the default, as in SB3)
-        epsilon-greedy with the current exploration rate.
+        Deterministic: argmax_a Q(obs, a) (the first of tied actions). Otherwise (the
+        default, as in SB3) `rlcourse.policies.epsilon_greedy` with the current exploration
+        rate.
         """
         single = is_single(self.observation_space, obs)
-        actions = self.q_values(obs).argmax(axis=1)
-        if not deterministic:
-            explore = self.rng.random(actions.size) < self.exploration_rate
-            actions[explore] = self.rng.integers(0, self.action_space.n, explore.sum())
+        q = self.q_values(obs)
+        if deterministic:
+            actions = q.argmax(axis=1)
+        else:
+            actions = np.asarray(epsilon_greedy(q, self.exploration_rate, self.rng))
         return (int(actions[0]) if single else actions), None
 
     # -- learning -----------------------------------------------------------------------
@@ -279,19 +276,17 @@ class DQN:
             env.action_space.seed(self.seed)
             self._episode_return = 0.0
         start = self.num_timesteps
-        decay = int(self.exploration_fraction * total_timesteps)
+        epsilon = linear_schedule(self.exploration_initial_eps, self.exploration_final_eps,
+                                  int(self.exploration_fraction * total_timesteps))
         obs_features = encode(self.observation_space, self._obs)[0]
         losses, q_means = [], []
         bar = {} if progress_bar else {"disable": True}
         for _ in progress(range(int(total_timesteps)), desc="DQN", **bar):
             step = self.num_timesteps - start
-            self.exploration_rate = linear_schedule(self.exploration_initial_eps,
-                                                    self.exploration_final_eps, decay, step)
-            if self.rng.random() < self.exploration_rate:
-                action = int(self.rng.integers(self.action_space.n))
-            else:
-                with torch.no_grad():
-                    action = int(self.q_net(torch.from_numpy(obs_features[None])).argmax())
+            self.exploration_rate = epsilon(step)
+            with torch.no_grad():
+                q = self.q_net(torch.from_numpy(obs_features[None]))[0].numpy()
+            action = epsilon_greedy(q, self.exploration_rate, self.rng)
             next_obs, reward, terminated, truncated, _ = env.step(action)
             next_features = encode(self.observation_space, next_obs)[0]
             # Only a real terminal state stops the bootstrap; a timeout does not.
