@@ -19,21 +19,19 @@ The conventions of the command line (`tests/test_cli.py` checks them on every co
 """
 
 import argparse
-from pathlib import Path
 
 from rlcourse import validate
-from rlcourse.errors import InvalidValue, UsageError
+from rlcourse.errors import InvalidValue
 
 
 def checked(check):
-    """An argparse action that stores the value(s) after ``check(option, value)`` passed."""
+    """An argparse action that stores the value(s) after ``check(option, value)`` passed;
+    a value it refuses raises the check's `UsageError` out of ``parse_args`` (a
+    `ValueError` or `TypeError` too), which the ``rlcourse`` command prints as one line."""
     class Checked(argparse.Action):
         def __call__(self, parser, namespace, values, option_string=None):
-            try:
-                for value in values if isinstance(values, list) else [values]:
-                    check(option_string, value)
-            except UsageError as error:
-                parser.error(str(error))
+            for value in values if isinstance(values, list) else [values]:
+                check(option_string, value)
             setattr(namespace, self.dest, values)
 
     Checked.__name__ = f"checked({check.__name__})"

@@ -262,7 +262,12 @@ def parse(argv):
     """The arguments of `argv`; a usage error exits 2 with one line from the parser of the
     command it belongs to (``rlcourse doctor --bogus`` is the doctor's unknown option)."""
     parser = build_parser(argv)
-    args, unknown = parser.parse_known_args(argv)
+    try:
+        args, unknown = parser.parse_known_args(argv)
+    except UsageError as error:             # a value refused by its check (rlcourse.arguments)
+        words = [word for word in argv if not word.startswith("-")][:2]
+        key = tuple(words if words[:1] in (["bench"], ["train"]) else words[:1])
+        parser.commands.get(key, parser).error(str(error))
     words = (args.command,) + ((args.name,) if args.command in ("bench", "train") else ())
     owner = parser.commands.get(tuple(w for w in words if w is not None), parser)
     if unknown:
