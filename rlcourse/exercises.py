@@ -30,6 +30,9 @@ from pathlib import Path
 
 import nbformat
 
+from rlcourse import validate
+from rlcourse.errors import UsageError
+
 BEGIN = "### BEGIN SOLUTION"
 END = "### END SOLUTION"
 EXERCISE_NAME = re.compile(r"^\d\d_[a-z0-9_]+$")
@@ -58,8 +61,34 @@ def set_kernel_metadata(notebook) -> None:
     notebook.metadata["language_info"] = language_info()
 
 
-class MarkerError(ValueError):
-    """Unbalanced or nested solution markers in a solution notebook."""
+class MarkerError(UsageError, ValueError):
+    """A solution notebook the builder cannot use: unbalanced or nested markers, no marker,
+    a bad name, a file that is not a notebook. The message names the file and the problem
+    (the ``rlcourse`` command prints it on one line and exits with status 2)."""
+
+
+def shown(path) -> str:
+    """`path` as printable text: bytes of a name that are not UTF-8 appear as ``\\xff``
+    (printing the raw name would itself fail with UnicodeEncodeError)."""
+    return os.fsencode(path).decode("utf-8", "backslashreplace")
+
+
+def _read(path: Path):
+    """The notebook at `path`, or MarkerError saying why it is not one."""
+    try:
+        return nbformat.read(path, as_version=4)
+    except UnicodeDecodeError as error:
+        raise MarkerError(f"{shown(path)} is not UTF-8 text (byte {error.start}): save the "
+                          "notebook again from JupyterLab, or restore it from git") from None
+    except OSError as error:
+        raise MarkerError(f"cannot read {shown(path)}: {error.strerror}") from None
+    except Exception as error:  # nbformat's NotJSONError, a JSON error, a validation error
+        first = str(error).strip().splitlines()[0][:200] if str(error).strip() else ""
+        if type(error).__name__ == "NotJSONError" or isinstance(error, ValueError):
+            raise MarkerError(f"{shown(path)} is not a notebook: its JSON is invalid ({first}):"
+                              " fix the file, or restore it from git") from None
+        raise MarkerError(f"{shown(path)} is not a notebook nbformat can read "
+                          f"({type(error).__name__}: {first})") from None
 
 
 def strip_solutions(source: str, markdown: bool = False, where: str = "") -> str:
@@ -91,12 +120,12 @@ def build_notebook(solution_path: Path) -> str:
     """The exercise notebook for `solution_path`, as the text `build` writes."""
     exercise_id = solution_path.stem
     if not EXERCISE_NAME.match(exercise_id):
-        raise MarkerError(f"{solution_path}: name solution notebooks NN_name.ipynb "
-                          "(two digits, then lower-case words joined by _)")
-    notebook = nbformat.read(solution_path, as_version=4)
+        raise MarkerError(f"{shown(solution_path)}: name solution notebooks NN_name.ipynb "
+                          "(two digits, then lower-case ASCII words joined by _)")
+    notebook = _read(solution_path)
     blanks, answers = 0, set()
     for index, cell in enumerate(notebook.cells):
-        where = f"{solution_path} cell {index}"
+        where = f"{shown(solution_path)} cell {index}"
         problem = _written_answer(cell, exercise_id, where)
         if problem is not None:
             if problem in answers:
@@ -112,7 +141,8 @@ def build_notebook(solution_path: Path) -> str:
             cell.execution_count = None
         cell.metadata.pop("execution", None)
     if blanks == 0:
-        raise MarkerError(f"{solution_path}: no {BEGIN} block, so there is nothing to ask")
+        raise MarkerError(f"{shown(solution_path)}: no {BEGIN} block, so there is nothing to "
+                          f"ask: mark the solution of each blank with {BEGIN} ... {END}")
     notebook.metadata["rlcourse"] = {"exercise": exercise_id,
                                      "source": f"solutions/{solution_path.name}"}
     notebook.metadata["kernelspec"] = dict(KERNELSPEC)
@@ -151,27 +181,84 @@ def solution_paths(solutions: Path):
     return sorted(solutions.glob("[0-9][0-9]_*.ipynb"))
 
 
+def _solutions_folder(solutions: Path):
+    """The solution notebooks in `solutions`, or UsageError when there are none to build."""
+    solutions = Path(solutions)
+    if not solutions.is_dir():
+        what = "is a file, not a folder" if solutions.exists() else "does not exist"
+        raise UsageError(f"--solutions {shown(solutions)} {what}: give the folder of solution "
+                         "notebooks (default: solutions/ in the course folder)")
+    paths = solution_paths(solutions)
+    if not paths:
+        raise UsageError(f"--solutions {shown(solutions)} holds no solution notebook "
+                         "NN_name.ipynb: give the folder of solution notebooks (default: "
+                         "solutions/ in the course folder)")
+    return paths
+
+
+def _is_generated(path: Path, exercise_id: str) -> bool:
+    """True when `path` is an exercise `build` wrote for `exercise_id` (never a lecture or a
+    solution, which have the same NN_name.ipynb names)."""
+    try:
+        metadata = nbformat.reads(path.read_text(encoding="utf-8"), as_version=4).metadata
+    except Exception:  # unreadable: not ours to remove
+        return False
+    return metadata.get("rlcourse", {}).get("exercise") == exercise_id \
+        and "source" in metadata.get("rlcourse", {})
+
+
+def _write_atomically(target: Path, text: str):
+    """Write `text` to a hidden file beside `target`, then rename it into place: a crash or
+    a full disk never leaves a half-written notebook, nor a temporary file."""
+    partial = target.with_name(f".{target.name}.partial")
+    try:
+        partial.write_text(text, encoding="utf-8")
+        os.replace(partial, target)
+    finally:
+        partial.unlink(missing_ok=True)
+
+
 def build_all(solutions: Path, out: Path):
     """Write ``out/NN_name_exercise.ipynb`` for every solution; return the paths written.
 
-    Every notebook is built before any is written, so a marker error leaves `out` as it was.
-    ``out/NN_name.ipynb`` (the name exercises had before they got the ``_exercise`` suffix)
-    is removed: it is generated, and keeping it would show two copies of the exercise.
+    Every notebook is built before any is written, so an error leaves `out` as it was;
+    `solutions` must hold solution notebooks and `out` must be a folder that can be
+    written, other than `solutions` (UsageError otherwise). ``out/NN_name.ipynb`` (the
+    name exercises had before they got the ``_exercise`` suffix) is removed when `build`
+    wrote it, and only then (``--out notebooks`` must not delete the lectures).
     """
-    texts = {out / exercise_name(path): build_notebook(path) for path in solution_paths(solutions)}
+    paths = _solutions_folder(solutions)
+    out = validate.output_folder("--out", out, fix="give the folder the exercise notebooks "
+                                 "go to (default: exercises/ in the course folder)")
+    if out.resolve() == Path(solutions).resolve():
+        raise UsageError(f"--out {shown(out)} is the solutions folder: the exercises go to "
+                         "a folder of their own (default: exercises/)")
+    texts = {out / exercise_name(path): build_notebook(path) for path in paths}
     out.mkdir(parents=True, exist_ok=True)
     for target, text in texts.items():
         if not target.exists() or target.read_text(encoding="utf-8") != text:
-            target.write_text(text, encoding="utf-8")
-    for path in solution_paths(solutions):
-        (out / path.name).unlink(missing_ok=True)
+            _write_atomically(target, text)
+    for path in paths:
+        old = out / path.name
+        if old.is_file() and _is_generated(old, path.stem):
+            old.unlink()
     return list(texts)
 
 
 def check_all(solutions: Path, out: Path):
-    """The ways `out` differs from what `build_all` would write (empty when current)."""
+    """The ways `out` differs from what `build_all` would write (empty when current).
+
+    UsageError when `solutions` holds no solution notebook or `out` is not a folder (one
+    line naming the folder, not one per exercise).
+    """
+    paths = _solutions_folder(solutions)
+    out = Path(out)
+    if not out.is_dir():
+        what = "is a file, not a folder" if out.exists() else "does not exist"
+        raise UsageError(f"--out {shown(out)} {what}: run `rlcourse exercises build` to "
+                         "write the exercises, or give --out the folder that holds them")
     problems, expected = [], set()
-    for path in solution_paths(solutions):
+    for path in paths:
         target = out / exercise_name(path)
         expected.add(target.name)
         try:
@@ -180,13 +267,12 @@ def check_all(solutions: Path, out: Path):
             problems.append(str(error))
             continue
         if not target.exists():
-            problems.append(f"{target} is missing")
-        elif target.read_text(encoding="utf-8") != text:
-            problems.append(f"{target} differs from what {path} builds")
-    if out.is_dir():
-        for stray in sorted(out.glob("*.ipynb")):
-            if stray.name not in expected:
-                problems.append(f"{stray} has no solution notebook in {solutions}")
+            problems.append(f"{shown(target)} is missing")
+        elif target.read_text(encoding="utf-8", errors="replace") != text:
+            problems.append(f"{shown(target)} differs from what {shown(path)} builds")
+    for stray in sorted(out.glob("*.ipynb")):
+        if stray.name not in expected:
+            problems.append(f"{shown(stray)} has no solution notebook in {shown(solutions)}")
     return problems
 
 
@@ -198,6 +284,8 @@ def start(exercises: Path, work: Path):
     then linked into place, so a crash never leaves a half-written notebook, and a file that
     appears meanwhile is not replaced.
     """
+    work = validate.output_folder(WORK_FOLDER, work, fix=f"move the file away: your exercises "
+                                  f"are copied into the folder {WORK_FOLDER}/")
     work.mkdir(parents=True, exist_ok=True)
     copied, kept = [], []
     for source in sorted(exercises.glob(f"[0-9][0-9]_*{SUFFIX}.ipynb")):

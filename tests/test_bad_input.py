@@ -354,3 +354,157 @@ def test_refused_steps_change_nothing():
         env.step((1.5, 0))
     assert np.array_equal(env.positions, positions) and np.array_equal(env.ball, ball)
     assert env.steps == steps
+
+
+# --- commands: rlcourse exercises build / check ------------------------------------------
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import nbformat  # noqa: E402
+from nbformat.v4 import new_code_cell, new_notebook  # noqa: E402
+
+SOLVED = "def f():\n    ### BEGIN SOLUTION\n    return 1\n    ### END SOLUTION"
+
+
+class Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def rlcourse(*args, cwd, capsys=None, monkeypatch=None):
+    """`rlcourse ARGS` in `cwd`: in this process (`rlcourse.cli.main`, fast) when given
+    pytest's capsys and monkeypatch, else as a real command."""
+    args = [str(arg) for arg in args]
+    if capsys is None:
+        done = subprocess.run([sys.executable, "-m", "rlcourse.cli", *args], cwd=cwd,
+                              capture_output=True, text=True, timeout=300,
+                              env={k: v for k, v in os.environ.items() if k != "CI"})
+        return Result(done.returncode, done.stdout, done.stderr)
+    from rlcourse.cli import main
+
+    monkeypatch.chdir(cwd)
+    capsys.readouterr()
+    try:
+        status = main(args)
+    except SystemExit as stop:  # argparse's own usage errors
+        status = stop.code
+    captured = capsys.readouterr()
+    return Result(status, captured.out, captured.err)
+
+
+def _course(root: Path):
+    """A folder with a good solution, and one folder per kind of broken solution."""
+    def solutions(name, notebook_name="07_demo.ipynb", source=SOLVED, raw=None):
+        folder = root / name
+        folder.mkdir()
+        path = folder / os.fsdecode(notebook_name) if isinstance(notebook_name, bytes) \
+            else folder / notebook_name
+        if raw is not None:
+            path.write_bytes(raw)
+        else:
+            nbformat.write(new_notebook(cells=[new_code_cell(source)]), path)
+        return folder
+
+    solutions("solutions")
+    solutions("bad-json", raw=b'{"cells": [ this is not JSON')
+    solutions("unclosed", source="### BEGIN SOLUTION\nx = 1")
+    solutions("no-marker", source="x = 1")
+    solutions("bad-name", notebook_name=b"07_d\xffmo.ipynb")
+    solutions("not-utf8", raw=b'{"cells": [], "metadata": {"x": "\xff"}, "nbformat": 4}')
+    (root / "empty").mkdir()
+    (root / "README.md").write_text("# not a folder\n")
+    (root / "exercises").mkdir()
+    return root
+
+
+COMMAND_CASES = [
+    # (id, arguments, exit status, words on the one error line)
+    ("build --solutions /nonexistent",
+     ["build", "--solutions", "/nonexistent", "--out", "exercises"], 2,
+     ["--solutions", "/nonexistent", "does not exist"]),
+    ("build --solutions a folder without notebooks",
+     ["build", "--solutions", "empty", "--out", "exercises"], 2,
+     ["--solutions", "empty", "no solution notebook"]),
+    ("build --solutions a file", ["build", "--solutions", "README.md", "--out", "exercises"], 2,
+     ["--solutions", "README.md", "is a file"]),
+    ("build --out README.md", ["build", "--solutions", "solutions", "--out", "README.md"], 2,
+     ["--out", "README.md", "is a file, not a folder"]),
+    ("build --out README.md/sub",
+     ["build", "--solutions", "solutions", "--out", "README.md/sub"], 2,
+     ["--out", "README.md/sub", "is a file"]),
+    ("build --out /proc/x", ["build", "--solutions", "solutions", "--out", "/proc/x"], 2,
+     ["--out", "/proc/x", "system folder"]),
+    ("build --out the solutions folder",
+     ["build", "--solutions", "solutions", "--out", "solutions"], 2,
+     ["--out", "solutions", "is the solutions folder"]),
+    ("build invalid JSON", ["build", "--solutions", "bad-json", "--out", "exercises"], 2,
+     ["bad-json/07_demo.ipynb", "JSON"]),
+    ("build unclosed marker", ["build", "--solutions", "unclosed", "--out", "exercises"], 2,
+     ["unclosed/07_demo.ipynb", "never closed"]),
+    ("build no marker", ["build", "--solutions", "no-marker", "--out", "exercises"], 2,
+     ["no-marker/07_demo.ipynb", "nothing to ask"]),
+    ("build non-UTF-8 name", ["build", "--solutions", "bad-name", "--out", "exercises"], 2,
+     ["bad-name/07_d\\xffmo.ipynb", "NN_name"]),
+    ("build non-UTF-8 content", ["build", "--solutions", "not-utf8", "--out", "exercises"], 2,
+     ["not-utf8/07_demo.ipynb", "not UTF-8"]),
+    ("check --out /nonexistent", ["check", "--solutions", "solutions", "--out", "/nonexistent"],
+     2, ["--out", "/nonexistent", "does not exist"]),
+    ("check --out README.md", ["check", "--solutions", "solutions", "--out", "README.md"], 2,
+     ["--out", "README.md", "is a file"]),
+    ("check --solutions /nonexistent",
+     ["check", "--solutions", "/nonexistent", "--out", "exercises"], 2,
+     ["--solutions", "/nonexistent", "does not exist"]),
+]
+
+
+@pytest.fixture(scope="module")
+def course(tmp_path_factory):
+    return _course(tmp_path_factory.mktemp("course"))
+
+
+@pytest.mark.parametrize("args, status, words", [case[1:] for case in COMMAND_CASES],
+                         ids=[case[0] for case in COMMAND_CASES])
+def test_exercises_command_refuses(course, capsys, monkeypatch, args, status, words):
+    before = {p: p.read_bytes() for p in course.rglob("*") if p.is_file()}
+    result = rlcourse("exercises", *args, cwd=course, capsys=capsys, monkeypatch=monkeypatch)
+    assert result.returncode == status, result.stdout + result.stderr
+    assert "Traceback" not in result.stderr, result.stderr
+    [line] = result.stderr.strip().splitlines()
+    assert line.startswith("rlcourse exercises: error: "), line
+    for word in words:
+        assert word in line, f"{word!r} missing from {line!r}"
+    after = {p: p.read_bytes() for p in course.rglob("*") if p.is_file()}
+    assert after == before, "a refused command wrote, removed or left a file"
+
+
+@pytest.mark.parametrize("folder, words", [
+    ("bad-json", ["bad-json/07_demo.ipynb", "JSON"]),
+    ("unclosed", ["unclosed/07_demo.ipynb", "never closed"]),
+    ("bad-name", ["bad-name/07_d\\xffmo.ipynb", "NN_name"]),
+])
+def test_exercises_check_names_the_broken_solution(course, capsys, monkeypatch, folder, words):
+    """check reports a broken solution as a problem line (exit 1), not a traceback."""
+    result = rlcourse("exercises", "check", "--solutions", folder, "--out", "exercises",
+                      cwd=course, capsys=capsys, monkeypatch=monkeypatch)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "Traceback" not in result.stderr
+    first = result.stderr.splitlines()[0]
+    assert all(word in first for word in words), first
+
+
+def test_exercises_build_then_check_leave_no_temporary_file(course, tmp_path, capsys,
+                                                           monkeypatch):
+    out = tmp_path / "exercises"
+    for action in ("build", "check"):
+        result = rlcourse("exercises", action, "--solutions", course / "solutions", "--out",
+                          out, cwd=course, capsys=capsys, monkeypatch=monkeypatch)
+        assert result.returncode == 0, result.stderr
+    assert listing(tmp_path) == ["exercises", "exercises/07_demo_exercise.ipynb"]
+
+
+def test_the_real_command_exits_2_with_one_line(course):
+    result = rlcourse("exercises", "build", "--solutions", "unclosed", "--out", "exercises",
+                      cwd=course)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1 and "never closed" in result.stderr

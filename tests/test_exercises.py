@@ -64,6 +64,7 @@ def test_build_clears_outputs_and_records_the_exercise(tmp_path):
 
 def test_check_reports_missing_stale_and_stray_files(tmp_path):
     solutions, out = _solution(tmp_path), tmp_path / "exercises"
+    out.mkdir()
     assert any("missing" in p for p in check_all(solutions, out))
     build_all(solutions, out)
     assert check_all(solutions, out) == []
@@ -88,11 +89,25 @@ def test_solution_without_markers_or_bad_name_is_refused(tmp_path):
 
 def test_build_removes_the_old_exercise_name_and_nothing_else(tmp_path):
     solutions, out = _solution(tmp_path), tmp_path / "exercises"
-    out.mkdir()
-    (out / "07_demo.ipynb").write_text("{}")  # the name before the _exercise suffix
+    [built] = build_all(solutions, out)
+    built.rename(out / "07_demo.ipynb")  # the name before the _exercise suffix
     (out / "notes.txt").write_text("mine")
     build_all(solutions, out)
     assert sorted(p.name for p in out.iterdir()) == ["07_demo_exercise.ipynb", "notes.txt"]
+
+
+def test_build_into_a_folder_of_lectures_deletes_no_lecture(tmp_path):
+    """A lecture notebooks/07_demo.ipynb has the solution's name but is not generated:
+    `build --out notebooks` writes the exercise beside it and keeps it."""
+    solutions, lectures = _solution(tmp_path), tmp_path / "notebooks"
+    lectures.mkdir()
+    nbformat.write(new_notebook(cells=[new_markdown_cell("# The lecture")]),
+                   lectures / "07_demo.ipynb")
+    before = (lectures / "07_demo.ipynb").read_bytes()
+    build_all(solutions, lectures)
+    assert (lectures / "07_demo.ipynb").read_bytes() == before
+    assert sorted(p.name for p in lectures.iterdir()) == ["07_demo.ipynb",
+                                                           "07_demo_exercise.ipynb"]
 
 
 def test_a_marker_error_writes_nothing(tmp_path):
