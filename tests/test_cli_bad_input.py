@@ -132,3 +132,29 @@ def test_a_read_only_folder_is_refused_before_any_work(workspace, capsys):
         assert list(locked.iterdir()) == []
     finally:
         locked.chmod(0o755)
+
+
+def test_a_folder_that_refuses_writes_is_found_before_any_work(workspace, capsys, monkeypatch):
+    """A read-only mount (or, for a non-root user, a read-only folder) refuses the probe file
+    even where the permission bits would let root write: the probe is what decides."""
+    import errno
+
+    from rlcourse import validate
+
+    locked = workspace / "adir"
+    original = tempfile.mkstemp
+
+    def read_only(*args, dir=None, **kwargs):
+        if Path(dir) == locked:
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+        return original(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(validate.tempfile, "mkstemp", read_only)
+    before = tree(workspace)
+    for argv, option in ((["train", "reinforce-soccer", "--out", "adir/new"], "--out"),
+                         (["bench", "frozenlake", "--save", "adir/q.npz"], "--save"),
+                         (["bench", "reinforce-cartpole", "--log", "adir/log.json"], "--log")):
+        assert main(argv) == 2
+        error = capsys.readouterr().err
+        assert option in error and "Read-only file system" in error, error
+    assert tree(workspace) == before
