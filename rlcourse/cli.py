@@ -5,10 +5,11 @@
     rlcourse exercises start              copy the exercises into my-work/ (never overwriting)
     rlcourse exercises build|check        write exercises/ from solutions/, or check it is current
     rlcourse grade PATH... [--json]       grade student notebooks
-    rlcourse bench NAME ...               run a named benchmark (see rlcourse bench --help)
-    rlcourse train NAME ...               run a training command (see rlcourse train --help)
+    rlcourse bench NAME ... [--json]      run a named benchmark (see rlcourse bench --help)
+    rlcourse train NAME ... [--json]      run a training command (see rlcourse train --help)
 
-Exit status: 0 on success, 1 when a check fails, 2 for usage errors.
+Exit status: 0 on success, 1 when a check fails, 2 for usage errors (one line, before any
+work, naming the option, its value and the fix).
 """
 
 import argparse

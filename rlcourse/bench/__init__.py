@@ -4,7 +4,8 @@ Each module in this package is one benchmark and defines:
 
     NAME = "testbed"                  # the sub-command
     HELP = "one line for --help"
-    def add_arguments(parser): ...    # its own options (``--json`` is added for it)
+    def add_arguments(parser): ...    # its own options (``--json`` is added for it),
+                                      # checked while parsing (`rlcourse.arguments`)
     def run(args) -> dict: ...        # the measurement; the CLI prints it
 
 With ``--json`` the last line printed is ``json.dumps(run(args))``; without it, a readable
