@@ -508,3 +508,123 @@ def test_the_real_command_exits_2_with_one_line(course):
                       cwd=course)
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
     assert result.stderr.count("\n") == 1 and "never closed" in result.stderr
+
+
+# --- loading a checkpoint or policy file runs no code from it -----------------------------
+
+class _Payload:
+    """Unpickling this object writes `marker`: what a crafted checkpoint could do instead."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (exec, (f"open({self.marker!r}, 'w').write('code from the file ran')",))
+
+
+def _crafted(path: Path, marker: Path):
+    """A file that looks like every kind of rlcourse checkpoint (all the keys the loaders
+    require) and runs code when it is unpickled."""
+    torch = pytest.importorskip("torch")
+    evil = _Payload(marker)
+    state = {key: evil for key in ("kind", "algo", "config", "agent", "steps", "history",
+                                   "q_net", "q_target", "optimizer", "optimizers", "policy",
+                                   "hyperparameters", "observation_space", "action_space")}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(state, path)
+    return path
+
+
+def _nets(path):
+    from rlcourse.deep.nets import load_checkpoint
+
+    return load_checkpoint(path)
+
+
+def _agent(module, name):
+    def load(path):
+        import importlib
+
+        return getattr(importlib.import_module(module), name).load(path)
+    return load
+
+
+def _fetchslide(name):
+    def load(path):
+        import rlcourse.fetchslide
+
+        return getattr(rlcourse.fetchslide, name)(path)
+    return load
+
+
+def _top_level_load_policy(path):
+    import rlcourse
+
+    return rlcourse.load_policy(path)
+
+
+def _fetchslide_run(path):
+    from rlcourse.train._fetchslide.runfolder import load_run
+
+    return load_run(path.parent, "her")
+
+
+def _cartpole_policy(path):
+    from rlcourse.train.cartpole import load_policy
+
+    return load_policy("dqn", path)
+
+
+def _moving_obstacles_policy(path):
+    from rlcourse.train.moving_obstacles import load_policy
+
+    return load_policy(path)
+
+
+_NETS_REASON = ("rlcourse.deep.nets.load_checkpoint (engineer B's) calls torch.load with "
+                "weights_only=False: the file's code runs. Save the spaces, hyperparameters "
+                "and histories as plain data, then load with weights_only=True")
+_unsafe = pytest.mark.xfail(strict=True, reason=_NETS_REASON)
+
+LOADERS = [
+    # (id, loader, file name, marks)
+    ("fetchslide.load_file", _fetchslide("load_file"), "policy.pt", ()),
+    ("fetchslide.load_policy", _fetchslide("load_policy"), "policy.pt", ()),
+    ("rlcourse.load_policy", _top_level_load_policy, "policy.pt", ()),
+    ("train fetchslide load_run", _fetchslide_run, "checkpoint.pt", ()),
+    ("deep.nets.load_checkpoint", _nets, "checkpoint.pt", (_unsafe,)),
+    ("DQN.load", _agent("rlcourse.deep.dqn", "DQN"), "dqn.pt", (_unsafe,)),
+    ("A2C.load", _agent("rlcourse.deep.actor_critic", "A2C"), "a2c.pt", (_unsafe,)),
+    ("OneStepActorCritic.load", _agent("rlcourse.deep.actor_critic", "OneStepActorCritic"),
+     "osac.pt", (_unsafe,)),
+    ("REINFORCE.load", _agent("rlcourse.deep.reinforce", "REINFORCE"), "reinforce.pt",
+     (_unsafe,)),
+    ("train cartpole load_policy", _cartpole_policy, "dqn.pt", (_unsafe,)),
+    ("train moving-obstacles load_policy", _moving_obstacles_policy, "a2c.pt", (_unsafe,)),
+]
+
+
+@pytest.mark.parametrize("load, name", [pytest.param(load, name, marks=marks, id=case)
+                                        for case, load, name, marks in LOADERS])
+def test_a_crafted_pickle_is_refused_and_runs_nothing(tmp_path, load, name):
+    marker = tmp_path / "marker.txt"
+    path = _crafted(tmp_path / "run" / name, marker)
+    try:
+        load(path)
+    except Exception as error:  # noqa: BLE001  (first: did the code run? then: which error)
+        caught = error
+    else:
+        caught = None
+    assert not marker.exists(), "loading the file ran the code it holds"
+    assert isinstance(caught, UsageError), f"not refused with a UsageError: {caught!r}"
+    message = str(caught)
+    assert str(path) in message and "refused" in message, message
+
+
+def test_the_payload_really_runs_when_unpickled(tmp_path):
+    """The test above can fail: an unrestricted load runs the file's code."""
+    torch = pytest.importorskip("torch")
+    marker = tmp_path / "marker.txt"
+    path = _crafted(tmp_path / "x.pt", marker)
+    torch.load(path, weights_only=False)
+    assert marker.read_text() == "code from the file ran"
