@@ -284,3 +284,30 @@ def test_the_command_names_a_world_that_cannot_exist(tmp_path, capsys):
     assert "--size 2" in capsys.readouterr().err and not any(tmp_path.iterdir())
 
 
+# --- the shipped result -------------------------------------------------------------------
+
+OPTIMUM = PACKAGE_DATA / "moving_obstacles" / "optimum.json"
+
+
+def test_the_shipped_optimum_reproduces_and_matches_the_shipped_policy():
+    shipped = json.loads(OPTIMUM.read_text())
+    model = dp.obstacle_model(shipped["size"], shipped["n_obstacles"], shipped["max_steps"])
+    V0, _ = dp.backward_induction(model, dp.SUCCESS)
+    assert round(dp.start_value(model, V0), 6) == shipped["optimal_success"]["success"]
+    policy = PACKAGE_DATA / "moving_obstacles" / shipped["a2c"]["file"]
+    assert hashlib.sha256(policy.read_bytes()).hexdigest() == shipped["a2c"]["sha256"], (
+        f"{policy.name} changed since {OPTIMUM.name} evaluated it: run `rlcourse train "
+        f"moving-obstacles-optimum --out rlcourse/data/moving_obstacles --publish`")
+
+
+def test_the_shipped_monte_carlo_checks_contain_the_exact_values():
+    shipped = json.loads(OPTIMUM.read_text())
+    checks = [(shipped["optimal_success"], ["success"]),
+              (shipped["optimal_return"], ["success", "collision", "return"]),
+              (shipped["a2c"]["greedy"], ["success", "collision", "return"])]
+    for result, names in checks:
+        for name in names:
+            checked = result["monte_carlo"][name]
+            assert abs(checked["mean"] - result[name]) < checked["half_width"], (result, name)
+    best, a2c = shipped["optimal_success"]["success"], shipped["a2c"]["greedy"]["success"]
+    assert shipped["optimal_return"]["success"] <= best and a2c < best
