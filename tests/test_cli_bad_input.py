@@ -86,21 +86,29 @@ CASES = [
 
 
 def tree(folder):
-    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+    """The names under `folder` (FetchSlide's shipped folder aside: a long run may publish
+    there meanwhile)."""
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")
+                  if "fetchslide" not in p.relative_to(folder).parts)
 
 
 @pytest.fixture
 def workspace(tmp_path, monkeypatch):
-    (tmp_path / "afile").write_text("a file\n")
-    (tmp_path / "adir").mkdir()
-    (tmp_path / "adir" / "sarsa_schedules.json").mkdir()    # a folder where a file goes
-    (tmp_path / "out").mkdir()
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "afile").write_text("a file\n")
+    (work / "adir").mkdir()
+    (work / "adir" / "sarsa_schedules.json").mkdir()        # a folder where a file goes
+    (work / "out").mkdir()
+    monkeypatch.chdir(work)
+    # a temporary directory of its own, where a started run would make its run folder
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    return work
 
 
 def run_folders():
-    return {p.name for p in Path(tempfile.gettempdir()).glob("rlcourse-*")}
+    return sorted(Path(tempfile.gettempdir()).iterdir())
 
 
 @pytest.mark.parametrize("argv, argument, hint", CASES, ids=[" ".join(c[0]) or "(nothing)"
@@ -118,7 +126,7 @@ def test_a_bad_command_line_fails_at_once_naming_the_argument(argv, argument, hi
     assert "Traceback" not in captured.err and captured.out == ""
     assert "run folder" not in captured.err                 # no run was started
     assert tree(workspace) == before                        # nothing written, no *.tmp
-    assert run_folders() == runs and tree(PACKAGE_DATA) == data
+    assert run_folders() == runs == [] and tree(PACKAGE_DATA) == data
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only folder anyway")
