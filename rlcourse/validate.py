@@ -132,10 +132,11 @@ def integer(name, value, *, low=None, high=None, fix=None) -> int:
     else:
         what = "an integer"
     example = low if low is not None else high if high is not None else 0
-    fix = fix or f"write a whole number such as {example} (an int, not a float or a bool)"
-    n = _integer(name, value, what, fix)
+    n = _integer(name, value, what, fix or f"write a whole number such as {example} (an "
+                 "int, not a float or a bool)")
     if low is not None and n < low or high is not None and n > high:
-        raise InvalidValue(f"{name} must be {what}, got {_show(value)}: {fix}")
+        raise InvalidValue(f"{name} must be {what}, got {_show(value)}: "
+                           f"{fix or f'for example {example}'}")
     return n
 
 

@@ -7,9 +7,12 @@ a cell that shows one with ``# NBVAL_IGNORE_OUTPUT``.
 
 import base64
 import io
+import os
 
 import numpy as np
 from PIL import Image
+
+from rlcourse import validate
 
 
 def episode_frames(env, policy, seed=None, max_steps=1000):
@@ -18,6 +21,7 @@ def episode_frames(env, policy, seed=None, max_steps=1000):
     Returns ``(frames, total_reward, info)``: the frames as uint8 arrays, the first one
     after reset and one after each step, and the last step's info dictionary.
     """
+    max_steps = validate.positive_int("max_steps", max_steps)
     if env.render_mode != "rgb_array":
         raise ValueError(f"make the environment with render_mode='rgb_array' (it has "
                          f"{env.render_mode!r}) so that its frames can be recorded")
@@ -34,6 +38,8 @@ def episode_frames(env, policy, seed=None, max_steps=1000):
 
 def gif_bytes(frames, fps=10, width=240):
     """Encode `frames` (H x W x 3 uint8 arrays) as a looping GIF `width` pixels wide."""
+    fps = validate.positive("fps", fps, fix="frames per second, e.g. 10")
+    width = validate.positive_int("width", width, fix="the width in pixels, e.g. 240")
     if len(frames) == 0:
         raise ValueError("no frames to encode")
     images = []
@@ -57,7 +63,15 @@ def animation(frames, fps=10, width=240):
 
 
 def save_gif(frames, path, fps=10, width=240):
-    """Write `frames` to a GIF file at `path`."""
-    with open(path, "wb") as file:
-        file.write(gif_bytes(frames, fps, width))
+    """Write `frames` to a GIF file at `path` (checked first; written atomically, so a
+    failure never leaves half a file or replaces a good one)."""
+    path = validate.output_file("path", path)
+    data = gif_bytes(frames, fps, width)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        partial.write_bytes(data)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
     return path

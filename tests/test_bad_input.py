@@ -319,6 +319,64 @@ LIBRARY_CASES += [
 ]
 
 
+def _rental(name, *args, **kwargs):
+    def call():
+        from rlcourse.envs import car_rental
+
+        return getattr(car_rental, name)(*args, **kwargs)
+    return call
+
+
+_STAY = np.full(441, 5)  # the action index of "move no car" in every state
+
+LIBRARY_CASES += [
+    ("car rental Problem(max_move=30)", _rental("Problem", max_move=30), ValueError,
+     ["max_move", "30", "0 .. 20"]),
+    ("car rental Problem(max_cars=2.5)", _rental("Problem", max_cars=2.5), TypeError,
+     ["max_cars", "2.5"]),
+    ("car rental Problem(request_rates=(3, nan))", _rental("Problem", request_rates=(3, NAN)),
+     ValueError, ["request_rates", "nan"]),
+    ("car rental Problem(return_rates=3)", _rental("Problem", return_rates=3), ValueError,
+     ["return_rates", "two Poisson rates"]),
+    ("poisson_pmf(nan)", _rental("poisson_pmf", NAN, 5), ValueError, ["rate", "nan"]),
+    ("poisson_pmf(3, 0)", _rental("poisson_pmf", 3, 0), ValueError, ["n", "0"]),
+    ("monte_carlo_return episodes=0",
+     _rental("monte_carlo_return", _STAY, (5, 5), episodes=0), ValueError, ["episodes", "0"]),
+    ("monte_carlo_return gamma=2",
+     _rental("monte_carlo_return", _STAY, (5, 5), gamma=2), ValueError, ["gamma", "2"]),
+    ("monte_carlo_return seed=-1",
+     _rental("monte_carlo_return", _STAY, (5, 5), seed=-1), ValueError, ["seed", "-1"]),
+    ("monte_carlo_return days=1.5",
+     _rental("monte_carlo_return", _STAY, (5, 5), days=1.5), TypeError, ["days", "1.5"]),
+]
+
+
+def _video(name, *args, **kwargs):
+    def call():
+        from rlcourse import video
+
+        return getattr(video, name)(*args, **kwargs)
+    return call
+
+
+_FRAMES = [np.zeros((8, 8, 3), np.uint8)]
+
+LIBRARY_CASES += [
+    ("gif_bytes fps=0", _video("gif_bytes", _FRAMES, fps=0), ValueError, ["fps", "0"]),
+    ("gif_bytes width=0", _video("gif_bytes", _FRAMES, width=0), ValueError, ["width", "0"]),
+    ("save_gif into /proc", _video("save_gif", _FRAMES, "/proc/x.gif"), ValueError,
+     ["path", "/proc/x.gif", "system folder"]),
+]
+
+
+def test_save_gif_refuses_a_folder_and_leaves_no_partial_file(tmp_path):
+    from rlcourse import video
+
+    refused(lambda: video.save_gif(_FRAMES, tmp_path), ValueError, "path", "is a folder")
+    assert video.save_gif(_FRAMES, tmp_path / "a.gif") == tmp_path / "a.gif"
+    assert listing(tmp_path) == ["a.gif"]
+
+
 def _from_gymnasium(next_state):
     from rlcourse.mdp import from_gymnasium
 

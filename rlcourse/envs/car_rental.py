@@ -48,6 +48,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse import validate
+from rlcourse.errors import InvalidValue
 from rlcourse.mdp import TabularMDP
 
 MAX_CARS = 20
@@ -78,11 +79,27 @@ class Problem:
     request_rates: tuple = REQUEST_RATES
     return_rates: tuple = RETURN_RATES
 
+    def __post_init__(self):
+        validate.positive_int("max_cars", self.max_cars)
+        validate.integer("max_move", self.max_move, low=0, high=self.max_cars,
+                         fix="the most cars moved overnight, at most max_cars")
+        validate.finite("rental_credit", self.rental_credit)
+        validate.finite("move_cost", self.move_cost)
+        for name in ("request_rates", "return_rates"):
+            rates = getattr(self, name)
+            if isinstance(rates, (str, bytes)) or np.shape(rates) != (2,):
+                raise InvalidValue(f"{name} must be two Poisson rates (location 1, "
+                                   f"location 2), got {rates!r}")
+            for rate in rates:
+                validate.number(f"each of {name}", rate, low=0,
+                                fix="a Poisson rate is a mean number of cars per day")
+
 
 def poisson_pmf(rate, n) -> np.ndarray:
     """P(X = k) for k = 0 .. n-1, X ~ Poisson(rate), by the recursion p_k = p_{k-1} rate / k."""
-    if rate < 0:
-        raise ValueError(f"a Poisson rate must be >= 0, got {rate}")
+    rate = validate.number("rate", rate, low=0, fix="a Poisson rate is a mean number of "
+                           "cars per day, >= 0")
+    n = validate.positive_int("n", n)
     k = np.arange(1, n)
     return math.exp(-rate) * np.concatenate([[1.0], np.cumprod(rate / k)])[:n]
 
@@ -409,6 +426,12 @@ def monte_carlo_return(policy, cars, episodes=200, days=100, gamma=GAMMA, varian
     Returns an array of `episodes` returns of `days` days each (the first `days` terms of
     the infinite discounted sum; gamma**days of the rest is left out).
     """
+    episodes = validate.positive_int("episodes", episodes)
+    days = validate.positive_int("days", days)
+    gamma = validate.discount("gamma", gamma)
+    validate.seed("seed", seed)
+    validate.seed("seed + episodes - 1", seed + episodes - 1,
+                  fix="the episodes are seeded seed, seed + 1, ...: choose a smaller seed")
     grid = np.asarray(policy)
     if grid.shape != (MAX_CARS + 1, MAX_CARS + 1):
         grid = policy_grid(grid)
