@@ -311,3 +311,12 @@ def test_the_shipped_monte_carlo_checks_contain_the_exact_values():
             assert abs(checked["mean"] - result[name]) < checked["half_width"], (result, name)
     best, a2c = shipped["optimal_success"]["success"], shipped["a2c"]["greedy"]["success"]
     assert shipped["optimal_return"]["success"] <= best and a2c < best
+
+
+def test_load_reads_the_shipped_optimum_and_names_the_command_when_missing(tmp_path):
+    from rlcourse.errors import UsageError
+    from rlcourse.train import moving_obstacles_optimum
+
+    assert moving_obstacles_optimum.load() == json.loads(OPTIMUM.read_text())
+    with pytest.raises(UsageError, match="rlcourse train moving-obstacles-optimum"):
+        moving_obstacles_optimum.load(tmp_path / "optimum.json")

@@ -25,13 +25,14 @@ import hashlib
 import json
 import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 from rlcourse import arguments
 from rlcourse import moving_obstacles_dp as dp
-from rlcourse.errors import InvalidValue
+from rlcourse.errors import InvalidValue, UsageError
 from rlcourse.train import _runs
 
 NAME = "moving-obstacles-optimum"
@@ -39,6 +40,7 @@ HELP = ("exact optimum of the moving-obstacles world (backward induction) beside
         "and the shipped A2C policies")
 
 FILE = "optimum.json"
+DATA = Path(__file__).resolve().parent.parent / "data" / "moving_obstacles"
 POLICY = "moving_obstacles_a2c.pt"
 DEFAULT_WORLD = (5, 3, 50)          # size, obstacles, time limit: the one A2C learned
 Z = 3.29                            # a 99.9% normal interval
@@ -183,7 +185,14 @@ def run(args):
 
 
 def shipped_policy():
-    """The shipped A2C checkpoint (`rlcourse.train.moving_obstacles.DATA`)."""
-    from rlcourse.train.moving_obstacles import DATA
-
+    """The shipped A2C checkpoint."""
     return DATA / POLICY
+
+
+def load(path=None) -> dict:
+    """The shipped ``optimum.json`` (or the one at `path`)."""
+    path = Path(path) if path is not None else DATA / FILE
+    if not path.exists():
+        raise UsageError(f"no optimum at {path}: run `rlcourse train moving-obstacles-optimum "
+                         f"--out {path.parent} --publish`")
+    return json.loads(path.read_text())
