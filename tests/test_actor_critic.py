@@ -93,6 +93,12 @@ def test_save_load_and_errors(tmp_path):
     obs = np.zeros((3, 4), dtype=np.float32)
     assert np.allclose(model.policy.probabilities(obs), loaded.policy.probabilities(obs))
     assert loaded.num_timesteps == 80 and isinstance(loaded.predict(obs[0])[0], int)
+    with pytest.raises(RuntimeError, match="loaded without an environment"):
+        loaded.learn(8)
+    continued = A2C.load(tmp_path / "a2c.pt", env="CartPole-v1").learn(8, progress_bar=False)
+    assert continued.num_timesteps == 88 and continued.n_envs == 2
+    with pytest.raises(ValueError, match="trained on observation space"):
+        A2C.load(tmp_path / "a2c.pt", env="rlcourse/MovingObstacles-v0")
     with pytest.raises(ValueError, match="not 'one_step_actor_critic'"):
         OneStepActorCritic.load(tmp_path / "a2c.pt")
     plain = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1")])

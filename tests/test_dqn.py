@@ -39,7 +39,8 @@ def test_replay_buffer_is_a_ring_and_samples_what_it_holds():
 
 
 def test_epsilon_decays_per_environment_step():
-    # epsilon (rlcourse.policies.linear_schedule) follows the environment steps, whether or not any training happens
+    # epsilon (a rlcourse.policies.linear_schedule) follows the environment steps, whether or
+    # not any training happens
     seen = []
     model = DQN(gym.make("CartPole-v1"), exploration_fraction=0.5, learning_starts=10 ** 6)
     model.learn(1000, callback=lambda m: seen.append(m.exploration_rate), progress_bar=False)
@@ -170,8 +171,8 @@ def test_shipped_cartpole_policies_are_small_and_balance():
     for algo in ("dqn", "a2c"):
         assert (DATA / f"{algo}.pt").stat().st_size < 1_000_000
         policy = load_policy(algo)
-        greedy = policy.predict
-        assert evaluate(lambda obs: greedy(obs, deterministic=True)[0], envs, seed=123).mean() > 400
+        returns = evaluate(lambda obs: policy.predict(obs, deterministic=True)[0], envs, seed=123)
+        assert returns.mean() > 400
     with pytest.raises(UsageError, match="shipped CartPole policies"):
         load_policy("ppo")
 

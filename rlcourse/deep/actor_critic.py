@@ -32,7 +32,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from torch import nn
 
-from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env
+from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.progress import progress
 
@@ -167,14 +167,12 @@ class ActorCriticAgent:
 
     @classmethod
     def load(cls, path, env=None):
-        """A model from `save`; without `env` it can `predict` only."""
+        """A model from `save`; without `env` it can `predict` only (`common.rebuild`)."""
         state = load_checkpoint(path, required=("kind", "policy", "optimizers"))
         if state["kind"] != cls.kind:
             raise ValueError(f"{path} holds a {state['kind']!r} checkpoint, not {cls.kind!r}: "
                              f"load it with the class that saved it")
-        if env is None:
-            env = SpacesOnly(state["observation_space"], state["action_space"])
-        model = cls(env, **state["hyperparameters"])
+        model = rebuild(cls, state, path, env)
         model.policy.load_state_dict(state["policy"])
         for optimizer, saved in zip(model.optimizers, state["optimizers"]):
             optimizer.load_state_dict(saved)

@@ -4,7 +4,7 @@ and its evaluation.
     feature_size(space), encode(space, obs)   observations -> float32 network inputs
     is_single(space, obs)                      one observation, or a batch of them?
     make_env(env)                              a registered id or an environment -> an environment
-    SpacesOnly                                 stands in for the environment of a loaded model
+    SpacesOnly, rebuild                        a saved model rebuilt, with or without its env
     evaluate(policy, envs, seed)               one episode per environment, side by side
     evaluate_policy(model, env, n_episodes)    the returns of n episodes (SB3's evaluate_policy)
     Evaluator                                  a `learn` callback: evaluate every n steps,
@@ -101,6 +101,24 @@ class SpacesOnly:
                            "load(path, env=...) to continue training")
 
     step = reset
+
+
+def rebuild(cls, state, path, env=None):
+    """``cls(env, **hyperparameters)`` for a model saved in `state` (a checkpoint at `path`).
+
+    Without `env` the model gets a `SpacesOnly` stand-in: it can predict, not learn. With
+    one (an environment or an id), its spaces must be those the model was trained on.
+    """
+    if env is None:
+        env = SpacesOnly(state["observation_space"], state["action_space"])
+    model = cls(env, **state["hyperparameters"])
+    if model.observation_space != state["observation_space"] or \
+            model.action_space != state["action_space"]:
+        raise ValueError(f"{path} was trained on observation space "
+                         f"{state['observation_space']} and action space "
+                         f"{state['action_space']}; the env given has "
+                         f"{model.observation_space} and {model.action_space}")
+    return model
 
 
 # --- evaluation --------------------------------------------------------------------------------

@@ -31,7 +31,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
-from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env
+from rlcourse.deep.common import encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.policies import epsilon_greedy, linear_schedule
 from rlcourse.progress import progress
@@ -339,15 +339,7 @@ class DQN:
         state = load_checkpoint(path, required=("kind", "q_net", "optimizer"))
         if state["kind"] != "dqn":
             raise ValueError(f"{path} holds a {state['kind']!r} checkpoint, not a DQN one")
-        if env is None:
-            env = SpacesOnly(state["observation_space"], state["action_space"])
-        elif env.observation_space != state["observation_space"] or \
-                env.action_space != state["action_space"]:
-            raise ValueError(f"{path} was trained on observation space "
-                             f"{state['observation_space']} and action space "
-                             f"{state['action_space']}; the env given has "
-                             f"{env.observation_space} and {env.action_space}")
-        model = cls(env, **state["hyperparameters"])
+        model = rebuild(cls, state, path, env)
         model.q_net.load_state_dict(state["q_net"])
         model.q_target.load_state_dict(state["q_target"])
         model.optimizer.load_state_dict(state["optimizer"])
