@@ -13,8 +13,8 @@ The conventions of the command line (`tests/test_cli.py` checks them on every co
 * ``--steps N``: the budget of environment steps (per run);
 * ``--seeds S [S ...]``: one independent run per seed; ``--seed S``: the one seed of a command
   that draws all its runs from it (run i uses S + i);
-* ``--out DIR``: the folder a command publishes into; a file a benchmark also writes is
-  named by an option of its own (``--save FILE``, ``--log FILE``);
+* ``--out DIR``: the folder a train command publishes into; ``--save FILE``: the file a
+  benchmark also writes (its log, its tables);
 * ``--json``: print the result as one JSON object on the last line of stdout.
 """
 

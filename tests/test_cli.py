@@ -88,16 +88,16 @@ def plugin_parsers():
             yield f"{group} {name}", build_parser([group, name]).commands[(group, name)]
 
 
-#: spellings of ideas that have one name: the step budget is --steps
+#: spellings of ideas that have one name: --steps, --seeds, --out DIR, --save FILE
 RETIRED = {"--timesteps", "--total-timesteps", "--total-steps", "--n-steps", "--num-steps",
-           "--n-seeds", "--num-seeds", "--output", "--outdir", "--out-dir"}
+           "--n-seeds", "--num-seeds", "--output", "--outdir", "--out-dir", "--log"}
 
 
 @pytest.mark.parametrize("command, parser", list(plugin_parsers()), ids=lambda x: x
                          if isinstance(x, str) else "")
 def test_every_command_spells_each_idea_the_same_way(command, parser):
     options = {s: action for action in parser._actions for s in action.option_strings}
-    assert not RETIRED & set(options), f"{command}: use --steps, --seeds, --out"
+    assert not RETIRED & set(options), f"{command}: use --steps, --seeds, --out, --save"
     assert "--json" in options, f"{command} has no --json"
     assert not ("--seed" in options and "--seeds" in options), \
         f"{command}: --seed (one seed for the whole command) or --seeds (one run per seed)"

@@ -39,8 +39,8 @@ CASES = [
     (["bench", "frozenlake", "--seed", HUGE], "--seed", HUGE),
     (["bench", "jack", "--repeat", "0"], "--repeat", ">= 1"),
     (["bench", "grading", "--copies", "0"], "--copies", ">= 1"),
-    (["bench", "reinforce-cartpole", "--log", "adir"], "--log", "is a folder"),
-    (["bench", "reinforce-cartpole", "--log", "/proc/x.json"], "--log", "system folder"),
+    (["bench", "reinforce-cartpole", "--save", "adir"], "--save", "is a folder"),
+    (["bench", "reinforce-cartpole", "--save", "/proc/x.json"], "--save", "system folder"),
     (["bench", "reinforce-cartpole", "--seeds", "0", "-1"], "--seeds", "0 to 4294967295"),
     (["bench", "reinforce-cartpole", "--eval-every", "7"], "--eval-every", "multiple"),
     (["bench", "dqn-cartpole", "--seeds", "1", "1"], "--seeds", "repeated"),
@@ -161,7 +161,7 @@ def test_a_folder_that_refuses_writes_is_found_before_any_work(workspace, capsys
     before = tree(workspace)
     for argv, option in ((["train", "reinforce-soccer", "--out", "adir/new"], "--out"),
                          (["bench", "frozenlake", "--save", "adir/q.npz"], "--save"),
-                         (["bench", "reinforce-cartpole", "--log", "adir/log.json"], "--log")):
+                         (["bench", "reinforce-cartpole", "--save", "adir/log.json"], "--save")):
         assert main(argv) == 2
         error = capsys.readouterr().err
         assert option in error and "Read-only file system" in error, error

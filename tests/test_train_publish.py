@@ -211,7 +211,7 @@ def test_bench_reinforce_cartpole_writes_its_log_atomically(tmp_path, monkeypatc
         return original(*args, **kwargs)
 
     argv = ["bench", "reinforce-cartpole", "--seeds", "0", "1", "--episodes", "10",
-            "--eval-every", "10", "--eval-episodes", "2", "--log", str(log)]
+            "--eval-every", "10", "--eval-episodes", "2", "--save", str(log)]
     monkeypatch.setattr(reinforce_cartpole, "train_one", failing)
     with pytest.raises(Injected):
         main(argv)
@@ -224,7 +224,7 @@ def test_bench_reinforce_cartpole_writes_its_log_atomically(tmp_path, monkeypatc
                                                           "curves.json" + _runs.SUFFIX]
     entry = _runs.read_provenance(log)["runs"][0]
     assert entry["command"] == ("rlcourse bench reinforce-cartpole --seeds 0 1 --episodes 10 "
-                                f"--eval-every 10 --eval-episodes 2 --log {log}")
+                                f"--eval-every 10 --eval-episodes 2 --save {log}")
     assert entry["seeds"] == [0, 1] and set(_runs.FIELDS) <= set(entry)
 
 

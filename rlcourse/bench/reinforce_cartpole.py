@@ -13,7 +13,7 @@ for every seed.
 The last line (with --json) is one object keyed by seed (as a string), each holding
 ``solved_episode`` and ``solved_step`` (training episodes and environment steps until the
 first evaluation at or above the threshold; null if never), ``final_eval`` (the mean of the
-evaluation after the last training episode) and ``seconds``. ``--log FILE`` also writes every
+evaluation after the last training episode) and ``seconds``. ``--save FILE`` also writes every
 evaluation (seed, episode, timesteps, mean and std of the 20 returns) as JSON, which is how
 ``rlcourse/data/reinforce/cartpole_curves.json`` was made. The log is written atomically at
 the end (a reader sees the old file or the whole new one), with its provenance beside it as
@@ -62,7 +62,7 @@ def add_arguments(parser):
     parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT,
                         default=EVAL_EPISODES,
                         help=f"episodes per evaluation (default {EVAL_EPISODES})")
-    parser.add_argument("--log", metavar="FILE", action=arguments.output_file(".json"),
+    parser.add_argument("--save", metavar="FILE", action=arguments.output_file(".json"),
                         help="also write every evaluation to FILE (JSON)")
 
 
@@ -111,13 +111,13 @@ def run(args):
         log["runs"][str(seed)] = {"curve": one.pop("curve"),
                                   "train_returns": one.pop("train_returns")}
         result[str(seed)] = one
-    if args.log:      # atomically: a reader sees the old log or the whole new one
+    if args.save:     # atomically: a reader sees the old log or the whole new one
         from rlcourse.train._runs import write_with_provenance
 
         command = shlex.join(["rlcourse", "bench", NAME, "--seeds", *map(str, args.seeds),
                               "--episodes", str(args.episodes), "--eval-every",
                               str(args.eval_every), "--eval-episodes", str(args.eval_episodes),
-                              "--log", args.log])
-        write_with_provenance(Path(args.log), json.dumps(log, separators=(",", ":")), command,
+                              "--save", args.save])
+        write_with_provenance(Path(args.save), json.dumps(log, separators=(",", ":")), command,
                               args.seeds, started, wall, cpu)
     return result

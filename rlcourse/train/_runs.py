@@ -130,7 +130,7 @@ def write_with_provenance(path, data, command, seeds, started, wall_start, cpu_s
     """Write `data` to `path` and its provenance sidecar (one run: `command`, `seeds`, the
     `started` datetime, the wall and CPU time since `wall_start` / `cpu_start`, taken with
     `time.perf_counter` / `time.process_time`), each atomically. For the commands outside
-    this package that write a shipped file (``rlcourse bench reinforce-cartpole --log``)."""
+    this package that write a shipped file (``rlcourse bench reinforce-cartpole --save``)."""
     path = Path(path)
     commit, changed = git_commit()
     entry = {"command": command, "commit": commit, "uncommitted_changes": changed,
