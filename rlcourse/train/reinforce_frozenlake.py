@@ -78,7 +78,9 @@ def train_run(lr, seed, episodes=500, **config):
 
 def add_arguments(parser):
     parser.add_argument("--lrs", type=float, action=arguments.POSITIVE, nargs="+",
-                        default=[0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0])
+                        default=[0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0],
+                        help="learning rates of the sweep (default: 0.001 0.003 0.01 0.03 "
+                             "0.1 0.3 1.0)")
     parser.add_argument("--variant-lr", type=float, action=arguments.POSITIVE, default=0.01,
                         help="learning rate of the variant comparison (0.01, the conversation's)")
     parser.add_argument("--seeds", type=int, nargs="+", action=arguments.SEED,
