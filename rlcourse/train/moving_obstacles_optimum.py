@@ -76,17 +76,16 @@ def _exact(model, policy, gamma_a2c=None):
     return result
 
 
-def _monte_carlo(returns, success, collision):
+def _monte_carlo(runs: dp.Simulation):
     def interval(values):
-        values = np.asarray(values, dtype=float)
-        return {"mean": _round(values.mean()),
-                "half_width": _round(Z * values.std(ddof=1) / np.sqrt(len(values)))}
+        mean, half_width = runs.interval(values, Z)
+        return {"mean": _round(mean), "half_width": _round(half_width)}
 
-    return {"success": interval(success), "collision": interval(collision),
-            "return": interval(returns)}
+    return {"success": interval(runs.success), "collision": interval(runs.collision),
+            "return": interval(runs.returns)}
 
 
-def _a2c_monte_carlo(agent, model, episodes, seed, batch=500):
+def _a2c_monte_carlo(agent, episodes, seed, batch=500):
     """The greedy network itself (not its table) in the real environment, as the training
     command's evaluations play it."""
     from rlcourse.train.moving_obstacles import evaluate_outcomes
@@ -96,7 +95,8 @@ def _a2c_monte_carlo(agent, model, episodes, seed, batch=500):
         envs = [gym.make(dp.ENV_ID) for _ in range(min(batch, episodes - first))]
         parts.append(evaluate_outcomes(lambda o: agent.predict(o, deterministic=True)[0],
                                        envs, seed + first))
-    return [np.concatenate(column) for column in zip(*parts)]
+    returns, success, collision = (np.concatenate(column) for column in zip(*parts))
+    return dp.Simulation(returns, success, collision)
 
 
 def solve(size, obstacles, max_steps, episodes, seed, policy_path=None):
@@ -121,8 +121,7 @@ def solve(size, obstacles, max_steps, episodes, seed, policy_path=None):
         gamma_a2c = float(agent.hyperparameters["gamma"])
 
     def play(policy):
-        runs = dp.simulate(model, dp.table_policy(model, policy), episodes, seed)
-        return _monte_carlo(runs.returns, runs.success, runs.collision)
+        return _monte_carlo(dp.simulate(model, dp.table_policy(model, policy), episodes, seed))
 
     say("optimal success probability ...")
     V0, best_success = dp.backward_induction(model, dp.SUCCESS)
@@ -154,8 +153,7 @@ def solve(size, obstacles, max_steps, episodes, seed, policy_path=None):
             "file": POLICY, "sha256": hashlib.sha256(policy_path.read_bytes()).hexdigest(),
             "trained_steps": int(agent.num_timesteps),
             "greedy": {**_exact(model, greedy, gamma_a2c),
-                       "monte_carlo": _monte_carlo(*_a2c_monte_carlo(agent, model, episodes,
-                                                                     seed))},
+                       "monte_carlo": _monte_carlo(_a2c_monte_carlo(agent, episodes, seed))},
             "sampled": _exact(model, sampled, gamma_a2c)}
     return result
 
