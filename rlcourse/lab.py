@@ -34,6 +34,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from rlcourse import exercises
+from rlcourse.errors import UsageError
 
 FIRST_NOTEBOOK = "notebooks/00_start_here.ipynb"
 READ_ONLY_FOLDERS = ("notebooks", "solutions", "exercises")
@@ -130,6 +131,12 @@ def run(args, root: Path, cwd: Path = None, out=sys.stdout) -> int:
         print(f"CI is set: the course is installed; not starting JupyterLab in {root}. "
               "Run `rlcourse lab` on your own machine to open the notebooks.", file=out)
         return 0
+    missing = [arg for arg in args if not arg.startswith("-") and arg.endswith(".ipynb")
+               and not (cwd / arg).exists()]
+    if missing:
+        raise UsageError(f"no notebook at {exercises.shown(missing[0])} (looked in {cwd}): "
+                         "name a notebook that exists, e.g. notebooks/00_start_here.ipynb, "
+                         "or none to open the first lecture")
     copied, kept = exercises.start(root / "exercises", root / exercises.WORK_FOLDER)
     if copied:
         print(f"Copied {len(copied)} exercise notebook(s) into {exercises.WORK_FOLDER}/: "

@@ -195,3 +195,16 @@ def test_lab_runs_jupyterlab_from_this_python_without_its_bin_on_path(tmp_path):
     assert jupyterlab.__version__ in result.stdout
     assert lab.jupyter_command([], ROOT, ROOT, as_root=False, display=True)[0][:3] == [
         sys.executable, "-m", "jupyterlab"]
+
+
+def test_a_notebook_that_does_not_exist_is_refused_before_anything_starts(tmp_path):
+    small_course(tmp_path)
+    before = sorted(p.name for p in (tmp_path / "my-work").iterdir())
+    env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "lab", "--port", "1",
+                             "notebooks/99_no_such.ipynb"], cwd=tmp_path, env=env,
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "no notebook at notebooks/99_no_such.ipynb" in result.stderr
+    assert "Traceback" not in result.stderr and "Starting JupyterLab" not in result.stdout
+    assert sorted(p.name for p in (tmp_path / "my-work").iterdir()) == before  # nothing copied
