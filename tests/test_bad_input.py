@@ -377,6 +377,25 @@ def test_save_gif_refuses_a_folder_and_leaves_no_partial_file(tmp_path):
     assert listing(tmp_path) == ["a.gif"]
 
 
+def _grid(**settings):
+    def call():
+        from rlcourse.envs.gridworld import GridWorldEnv
+
+        return GridWorldEnv(**settings)
+    return call
+
+
+LIBRARY_CASES += [
+    ("gridworld shape (4.5, 4)", _grid(shape=(4.5, 4)), TypeError, ["shape", "4.5"]),
+    ("gridworld step_reward nan", _grid(step_reward=NAN), ValueError, ["step_reward", "nan"]),
+    ("gridworld slip 1.5", _grid(slip=1.5), ValueError, ["slip", "1.5", "[0, 1]"]),
+    ("gridworld terminal (0, 1.5)", _grid(terminals={(0, 1.5): 0.0}), TypeError,
+     ["terminal", "1.5"]),
+    ("gridworld terminal reward inf", _grid(terminals={(0, 0): INF}), ValueError,
+     ["terminal", "inf"]),
+]
+
+
 def _from_gymnasium(next_state):
     from rlcourse.mdp import from_gymnasium
 

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse import validate
 from rlcourse.mdp import TabularMDP
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
@@ -38,9 +39,11 @@ _COLOURS = {"empty": (235, 238, 242), "wall": (70, 70, 80), "good": (120, 200, 1
 
 def _cell(value, shape, what):
     try:
-        row, col = (int(v) for v in value)
+        row, col = value
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be a (row, column) pair, got {value!r}") from None
+    row = validate.integer(f"the row of {what} {value!r}", row)  # not 1.5, never truncated
+    col = validate.integer(f"the column of {what} {value!r}", col)
     if not (0 <= row < shape[0] and 0 <= col < shape[1]):
         raise ValueError(f"{what} {value!r} is outside the {shape[0]} x {shape[1]} grid")
     return row, col
@@ -140,8 +143,8 @@ class GridWorldEnv(gym.Env):
         self.render_mode = render_mode
         self.preset = preset
 
-        shape = tuple(int(n) for n in config["shape"])
-        if len(shape) != 2 or min(shape) < 1:
+        shape = tuple(validate.positive_int("each size in shape", n) for n in config["shape"])
+        if len(shape) != 2:
             raise ValueError(f"shape must be (rows, columns) of positive sizes, got "
                              f"{config['shape']!r}")
         self.shape = self.nrow, self.ncol = shape
@@ -151,21 +154,21 @@ class GridWorldEnv(gym.Env):
                              "terminals={(0, 0): 0.0}")
         what = "terminal cell" if "terminals" in settings or preset else (
             "terminal cell (the default terminals are S&B's corners; pass terminals=...)")
-        self.terminals = {_cell(c, shape, what): float(r) for c, r in terminals.items()}
+        self.terminals = {_cell(c, shape, what): validate.finite(f"the reward of terminal {c}", r)
+                          for c, r in terminals.items()}
         self.walls = {_cell(c, shape, "wall") for c in config.get("walls", ())}
-        self.rewards = {_cell(c, shape, "rewarded cell"): float(r)
+        self.rewards = {_cell(c, shape, "rewarded cell"): validate.finite(f"the reward of {c}", r)
                         for c, r in (config.get("rewards") or {}).items()}
         clash = (self.walls & set(self.terminals)) | (self.walls & set(self.rewards)) | (
             set(self.rewards) & set(self.terminals))
         if clash:
             raise ValueError(f"cells {sorted(clash)} are given two roles (wall, terminal, "
                              "rewarded): give each cell one")
-        self.step_reward = float(config["step_reward"])
+        self.step_reward = validate.finite("step_reward", config["step_reward"])
         bump = config.get("bump_reward")
-        self.bump_reward = None if bump is None else float(bump)
-        self.slip = float(config.get("slip", 0.0))
-        if not 0.0 <= self.slip <= 1.0:
-            raise ValueError(f"slip is a probability in [0, 1], got {self.slip}")
+        self.bump_reward = None if bump is None else validate.finite("bump_reward", bump)
+        self.slip = validate.probability("slip", config.get("slip", 0.0),
+                                         fix="slip is the probability of a random move")
         start = config.get("start")
         self.start = None if start is None else _cell(start, shape, "start")
         if self.start is not None and (self.start in self.walls or self.start in self.terminals):
