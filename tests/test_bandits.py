@@ -293,7 +293,7 @@ def test_bench_testbed_rejects_zero_runs(capsys):
     from rlcourse.cli import main
 
     assert main(["bench", "testbed", "--runs", "0", "--json"]) == 2
-    assert "--runs must be at least 1" in capsys.readouterr().err
+    assert "--runs must be an integer >= 1" in capsys.readouterr().err
 
 
 def test_module_exports_exist():

@@ -95,7 +95,8 @@ def test_ucb_is_eq_2_10_with_untried_arms_infinite():
 
 def test_schedules():
     lin = linear_schedule(1.0, 0.1, 10)
-    assert lin(0) == 1.0 and lin(5) == pytest.approx(0.55) and lin(10) == lin(99) == pytest.approx(0.1)
+    assert lin(0) == 1.0 and lin(5) == pytest.approx(0.55)
+    assert lin(10) == lin(99) == pytest.approx(0.1)
     assert linear_schedule(1.0, 0.1, 0)(0) == 0.1
     with pytest.raises(ValueError, match="duration"):
         linear_schedule(1, 0, -1)

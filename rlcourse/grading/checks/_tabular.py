@@ -6,8 +6,9 @@
 * one home for the random cases of the hidden checks (`random_steps`): tables and steps,
   terminal or not, with several step sizes and discounts;
 * the two halves of a one-step update check, scored separately: the table after the update
-  (`check_table`) and the returned TD error (`check_td_error`), so that a right update that
-  forgets ``return`` keeps the update's points;
+  (`check_table`) and the returned TD error (`check_td_error`, `check_td_errors`), so that a
+  right update that forgets ``return`` keeps the update's points; a step into a terminal
+  state (`check_terminal_step`) and the hidden random steps (`check_random_steps`);
 * `run_loop`: call a student's episode loop and insist on the documented result.
 
 Nothing here is handed to the student's process: every argument a check passes is a plain
@@ -102,6 +103,28 @@ def check_td_error(student_update, reference_update, table, args, what):
     expect(np.isclose(value, delta), f"{what}: you returned {number(value)}; the TD error "
            f"target - old value is {number(delta)} (return it before or after the update, "
            "but computed from the value before it)")
+
+
+def check_td_errors(student_update, reference_update, cases):
+    """`check_td_error` on each ``(table, args, what)`` of `cases`."""
+    for table, args, what in cases:
+        check_td_error(student_update, reference_update, table, args, what)
+
+
+def check_terminal_step(student_update, reference_update, table, args):
+    """The table after a step into a terminal state whose row of Q holds 9s (the fixture of
+    exercises 05 and 06): the target is the reward alone."""
+    check_table(student_update, reference_update, table, args, "a step into a terminal state",
+                "Hint: when terminated is True the target is just the reward; Q[3] holds 9s "
+                "that must not be used")
+
+
+def check_random_steps(student_update, reference_update, steps):
+    """Both halves, table and TD error, on each ``(table, args)`` of `steps`
+    (`random_steps`), named "random step k"."""
+    for k, (table, args) in enumerate(steps):
+        check_table(student_update, reference_update, table, args, f"random step {k + 1}")
+        check_td_error(student_update, reference_update, table, args, f"random step {k + 1}")
 
 
 def random_steps(seed, count, n_states, n_actions=None, with_next_action=False):

@@ -250,20 +250,23 @@ def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
            f"{_num(values['terminated'])} and {_num(values['truncated'])}")
 
 
-def _check_lengths(random_agent, env_id, limit, episodes, seed, kwargs=()):
+def _check_mean(random_agent, env_id, limit, episodes, seed, kwargs, key, what_mean, hint):
     values, what = _statistics(random_agent, env_id, limit, episodes, seed, kwargs)
     exact = _exact(env_id, limit, kwargs)
-    _within(values["mean_steps"], exact["mean_steps"], exact["sd_steps"], episodes, what,
-            "mean episode length", "hint: average the steps run_episode counted, over all "
-            "episodes, each reset with its own seed (seed + i)")
+    sd = exact["sd_" + key.split("_")[1]]
+    _within(values[key], exact[key], sd, episodes, what, what_mean, hint)
+
+
+def _check_lengths(random_agent, env_id, limit, episodes, seed, kwargs=()):
+    _check_mean(random_agent, env_id, limit, episodes, seed, kwargs, "mean_steps",
+                "mean episode length", "hint: average the steps run_episode counted, over "
+                "all episodes, each reset with its own seed (seed + i)")
 
 
 def _check_returns(random_agent, env_id, limit, episodes, seed, kwargs=()):
-    values, what = _statistics(random_agent, env_id, limit, episodes, seed, kwargs)
-    exact = _exact(env_id, limit, kwargs)
-    _within(values["mean_return"], exact["mean_return"], exact["sd_return"], episodes, what,
-            "mean return", "hint: average the total rewards of all episodes, with actions "
-            "drawn uniformly from all of the environment's actions")
+    _check_mean(random_agent, env_id, limit, episodes, seed, kwargs, "mean_return",
+                "mean return", "hint: average the total rewards of all episodes, with "
+                "actions drawn uniformly from all of the environment's actions")
 
 
 @EXERCISE.check("00.random_agent", points=1)

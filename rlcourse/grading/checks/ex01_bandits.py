@@ -56,6 +56,19 @@ def _state(rng):
     return repr(rng.bit_generator.state)
 
 
+def _expect_seeded(arms, seed, what, fix):
+    """CheckFailed unless ``arms(rng)`` draws from rng and repeats for the same seed."""
+    def sequence():
+        rng = np.random.default_rng(seed)
+        before = _state(rng)
+        return arms(rng), _state(rng) != before
+
+    (first, used), (second, _) = sequence(), sequence()
+    expect(used, f"{what} never drew a number from the generator rng you were given: {fix}")
+    expect(first == second, f"two runs with rng = np.random.default_rng({seed}) chose "
+           f"different arms: {fix}")
+
+
 def _as_arm(value, k, what):
     expect(isinstance(value, (int, np.integer)) and not isinstance(value, bool),
            f"{what}: return the arm as a whole number (int), got {_show(value)} "
@@ -145,21 +158,14 @@ def explores_with_probability_epsilon(epsilon_greedy):
 @EXERCISE.check("01.epsilon_greedy", points=1)
 def uses_the_generator_it_is_given(epsilon_greedy):
     """all randomness comes from rng, so the same seed gives the same choices"""
-    def sequence():
-        rng = np.random.default_rng(5)
-        before = _state(rng)
+    def arms(rng):
         Q = np.array([1.0, 1.0, 0.0, 1.0])
-        arms = [_as_arm(epsilon_greedy(Q, 0.5, rng), 4, "Q = [1, 1, 0, 1], epsilon = 0.5")
+        return [_as_arm(epsilon_greedy(Q, 0.5, rng), 4, "Q = [1, 1, 0, 1], epsilon = 0.5")
                 for _ in range(20)]
-        return arms, _state(rng) != before
 
-    (first, used), (second, _) = sequence(), sequence()
-    expect(used, "20 calls with epsilon = 0.5 never drew a number from the generator rng "
-           "you were given: draw every random number from rng (rng.random(), rng.integers, "
-           "rng.choice), not from np.random or the random module")
-    expect(first == second, "two runs with rng = np.random.default_rng(5) chose "
-           "different arms: draw every random number from rng (rng.random(), rng.integers, "
-           "rng.choice), not from np.random or the random module")
+    _expect_seeded(arms, 5, "20 calls with epsilon = 0.5", "draw every random number from "
+                   "rng (rng.random(), rng.integers, rng.choice), not from np.random or the "
+                   "random module")
 
 
 @EXERCISE.check("01.epsilon_greedy", points=2, hidden=True)
@@ -375,19 +381,12 @@ def samples_instead_of_taking_the_mean(thompson_step):
 @EXERCISE.check("01.thompson_step", points=1)
 def thompson_uses_the_generator_it_is_given(thompson_step):
     """the draws come from rng, so the same seed gives the same arms"""
-    def sequence():
-        rng = np.random.default_rng(44)
-        before = _state(rng)
-        arms = [_step(thompson_step, np.array([2.0, 2.0, 2.0]), np.array([2.0, 2.0, 2.0]),
+    def arms(rng):
+        return [_step(thompson_step, np.array([2.0, 2.0, 2.0]), np.array([2.0, 2.0, 2.0]),
                       lambda a: 1, rng, "alpha = beta = [2, 2, 2]")[0] for _ in range(15)]
-        return arms, _state(rng) != before
 
-    (first, used), (second, _) = sequence(), sequence()
-    expect(used, "15 steps never drew a number from the generator rng you were given: draw "
-           "theta with rng.beta(alpha, beta), not np.random.beta")
-    expect(first == second, "two runs with rng = np.random.default_rng(44) chose different "
-           "arms: draw every random number from rng (rng.beta(alpha, beta)), not from "
-           "np.random")
+    _expect_seeded(arms, 44, "15 steps", "draw theta with rng.beta(alpha, beta), not "
+                   "np.random.beta")
 
 
 @EXERCISE.check("01.thompson_step", points=2, hidden=True)

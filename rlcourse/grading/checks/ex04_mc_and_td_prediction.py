@@ -19,8 +19,9 @@ episodes) and Example 6.4's batch answer (V(A) = 0.75 for TD, 0 for MC).
 import gymnasium as gym
 import numpy as np
 
-from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
-                                              expect_table, number, numbers, random_steps)
+from rlcourse.grading.checks._tabular import (as_array, check_random_steps, check_table,
+                                              check_td_errors, expect_table, number, numbers,
+                                              random_steps)
 from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("04_mc_and_td_prediction", "Monte Carlo and TD prediction")
@@ -126,16 +127,14 @@ def no_bootstrap_from_a_terminal_state(td0_update):
 @EXERCISE.check("04.td0_update", points=1)
 def returns_the_td_error(td0_update):
     """the returned value is the TD error R + gamma V(S') - V(S)"""
-    check_td_error(td0_update, _td0, *TD_STEP, "a step to a non-terminal state")
-    check_td_error(td0_update, _td0, *TD_TERMINAL, "a step into a terminal state")
+    check_td_errors(td0_update, _td0, [(*TD_STEP, "a step to a non-terminal state"),
+                                       (*TD_TERMINAL, "a step into a terminal state")])
 
 
 @EXERCISE.check("04.td0_update", points=2, hidden=True)
 def random_td0_steps(td0_update):
     """random tables and steps, terminal or not, several alphas and gammas"""
-    for k, (V, args) in enumerate(random_steps(44, 6, 7)):
-        check_table(td0_update, _td0, V, args, f"random step {k + 1}")
-        check_td_error(td0_update, _td0, V, args, f"random step {k + 1}")
+    check_random_steps(td0_update, _td0, random_steps(44, 6, 7))
 
 
 # --- predict: the random walk ------------------------------------------------------------------

@@ -22,8 +22,9 @@ import gymnasium as gym
 import numpy as np
 
 from rlcourse import dp, mdp, policies, tabular
-from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
-                                              expect_table, number, random_steps)
+from rlcourse.grading.checks._tabular import (as_array, check_random_steps, check_table,
+                                              check_td_errors, check_terminal_step, expect_table,
+                                              number, random_steps)
 from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("05_q_learning_frozenlake", "Q-learning on FrozenLake")
@@ -86,25 +87,21 @@ def bootstraps_from_the_best_next_action(q_learning_update):
 @EXERCISE.check("05.q_learning_update", points=1)
 def no_bootstrap_from_a_terminal_state(q_learning_update):
     """a terminal next state is worth 0: the target is the reward alone"""
-    check_table(q_learning_update, _update, _table(), INTO_TERMINAL,
-                "a step into a terminal state", "Hint: when terminated is True the target "
-                "is just the reward; Q[3] holds 9s that must not be used")
+    check_terminal_step(q_learning_update, _update, _table(), INTO_TERMINAL)
 
 
 @EXERCISE.check("05.q_learning_update", points=1)
 def returns_the_td_error(q_learning_update):
     """the returned value is the TD error, target - Q[state, action]"""
-    check_td_error(q_learning_update, _update, _table(), STEP, "a step to a non-terminal state")
-    check_td_error(q_learning_update, _update, _table(), INTO_TERMINAL,
-                   "a step into a terminal state")
+    check_td_errors(q_learning_update, _update, [
+        (_table(), STEP, "a step to a non-terminal state"),
+        (_table(), INTO_TERMINAL, "a step into a terminal state")])
 
 
 @EXERCISE.check("05.q_learning_update", points=2, hidden=True)
 def random_q_steps(q_learning_update):
     """random tables and steps, terminal or not"""
-    for k, (Q, args) in enumerate(random_steps(55, 6, 6, 4)):
-        check_table(q_learning_update, _update, Q, args, f"random step {k + 1}")
-        check_td_error(q_learning_update, _update, Q, args, f"random step {k + 1}")
+    check_random_steps(q_learning_update, _update, random_steps(55, 6, 6, 4))
 
 
 # --- q_learning: the loop ------------------------------------------------------------------------

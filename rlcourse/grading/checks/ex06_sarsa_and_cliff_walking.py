@@ -21,7 +21,8 @@ import numpy as np
 
 from rlcourse import policies, tabular
 from rlcourse.grading.checks._tabular import (as_array, check_table, check_td_error,
-                                              expect_table, number, random_steps)
+                                              check_td_errors, check_terminal_step, expect_table,
+                                              number, random_steps)
 from rlcourse.grading.core import Exercise, expect
 
 EXERCISE = Exercise("06_sarsa_and_cliff_walking", "SARSA and cliff walking")
@@ -101,18 +102,15 @@ def bootstraps_from_the_expected_next_value(expected_sarsa_update):
 @EXERCISE.check("06.expected_sarsa_update", points=1)
 def no_bootstrap_from_a_terminal_state(expected_sarsa_update):
     """a terminal next state is worth 0: the target is the reward alone"""
-    check_table(expected_sarsa_update, _expected_update, _table(), INTO_TERMINAL,
-                "a step into a terminal state", "Hint: when terminated is True the target "
-                "is just the reward; Q[3] holds 9s that must not be used")
+    check_terminal_step(expected_sarsa_update, _expected_update, _table(), INTO_TERMINAL)
 
 
 @EXERCISE.check("06.expected_sarsa_update", points=1)
 def returns_the_td_error(expected_sarsa_update):
     """the returned value is the TD error, target - Q[state, action]"""
-    check_td_error(expected_sarsa_update, _expected_update, _table(), STEP,
-                   "a step to a non-terminal state")
-    check_td_error(expected_sarsa_update, _expected_update, _table(), INTO_TERMINAL,
-                   "a step into a terminal state")
+    check_td_errors(expected_sarsa_update, _expected_update, [
+        (_table(), STEP, "a step to a non-terminal state"),
+        (_table(), INTO_TERMINAL, "a step into a terminal state")])
 
 
 @EXERCISE.check("06.expected_sarsa_update", points=2, hidden=True)
