@@ -19,6 +19,7 @@ allowed range `rlcourse.errors.InvalidValue` (a `ValueError`); both are `UsageEr
     choice(name, x, allowed)   one of the allowed values
     output_folder(name, path)  a folder that exists and is writable, or can be created
     output_file(name, path)    a file that can be written (not a folder; its folder writable)
+                               (both: not in /proc, /sys, /dev, nor in `not_inside` folders)
 
 Seeds: ``numpy.random.default_rng`` takes any integer >= 0, ``torch.manual_seed`` any in
 -2**63 .. 2**64 - 1, but ``numpy.random.seed`` (and ``RandomState``) only 0 .. 2**32 - 1,
@@ -208,15 +209,24 @@ def _as_path(name, path) -> Path:
     return Path(path).expanduser()
 
 
-def output_folder(name, path, fix="choose a folder you can write to, e.g. under your home"
-                  ) -> Path:
+def _not_inside(name, path: Path, resolved: Path, not_inside, fix):
+    for folder, what in (not_inside or {}).items():
+        folder = Path(folder).resolve()
+        if resolved == folder or folder in resolved.parents:
+            raise InvalidValue(f"{name} {path} lies inside {folder} ({what}): {fix}")
+
+
+def output_folder(name, path, fix="choose a folder you can write to, e.g. under your home",
+                  *, not_inside=None) -> Path:
     """`path` as a Path to a folder that exists and is writable, or that can be created
     (its nearest existing parent is a writable folder). Creates nothing; checks before the
-    work so that no result is lost at the end."""
+    work so that no result is lost at the end. `not_inside` maps folders the output must
+    stay out of to what they hold, e.g. ``{PACKAGE: "the course's shipped files"}``."""
     path = _as_path(name, path)
     resolved = path.resolve()
     if _system(resolved):
         raise InvalidValue(f"{name} {path} lies in a system folder ({resolved}): {fix}")
+    _not_inside(name, path, resolved, not_inside, fix)
     if path.exists() and not path.is_dir():
         raise InvalidValue(f"{name} {path} is a file, not a folder: name a folder "
                            f"(it is created if missing), or move the file away")
@@ -229,13 +239,15 @@ def output_folder(name, path, fix="choose a folder you can write to, e.g. under 
 
 
 def output_file(name, path, *, exist_ok=True,
-                fix="choose a file name in a folder you can write to") -> Path:
-    """`path` as a Path to a file that can be written: not a folder, not in a system folder,
-    its folder writable or creatable; an existing file is refused unless `exist_ok`."""
+                fix="choose a file name in a folder you can write to", not_inside=None) -> Path:
+    """`path` as a Path to a file that can be written: not a folder, not in a system folder
+    nor in a folder of `not_inside` (as in `output_folder`), its folder writable or
+    creatable; an existing file is refused unless `exist_ok`."""
     path = _as_path(name, path)
     resolved = path.resolve()
     if _system(resolved):
         raise InvalidValue(f"{name} {path} lies in a system folder ({resolved}): {fix}")
+    _not_inside(name, path, resolved, not_inside, fix)
     if path.is_dir():
         raise InvalidValue(f"{name} {path} is a folder, not a file: name a file, "
                            f"e.g. {path / 'result.json'}")

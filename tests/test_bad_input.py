@@ -669,6 +669,7 @@ LOADERS = [
     ("fetchslide.load_policy", _fetchslide("load_policy"), "policy.pt", ()),
     ("rlcourse.load_policy", _top_level_load_policy, "policy.pt", ()),
     ("train fetchslide load_run", _fetchslide_run, "checkpoint.pt", ()),
+    ("HERAgent.load", _agent("rlcourse.deep.her", "HERAgent"), "her.pt", ()),
     ("deep.nets.load_checkpoint", _nets, "checkpoint.pt", (_unsafe,)),
     ("DQN.load", _agent("rlcourse.deep.dqn", "DQN"), "dqn.pt", (_unsafe,)),
     ("A2C.load", _agent("rlcourse.deep.actor_critic", "A2C"), "a2c.pt", (_unsafe,)),
@@ -705,3 +706,15 @@ def test_the_payload_really_runs_when_unpickled(tmp_path):
     path = _crafted(tmp_path / "x.pt", marker)
     torch.load(path, weights_only=False)
     assert marker.read_text() == "code from the file ran"
+
+
+def test_path_checks_keep_out_of_protected_folders(place):
+    shipped = {place / "adir": "the course's shipped files"}
+    refused(lambda: validate.output_folder("--out", place / "adir" / "run", not_inside=shipped),
+            ValueError, "--out", "lies inside", "shipped files")
+    refused(lambda: validate.output_file("--save", place / "adir" / "x.json",
+                                         not_inside=shipped),
+            ValueError, "--save", "lies inside", "shipped files")
+    refused(lambda: validate.output_folder("--out", place / "adir", not_inside=shipped),
+            ValueError, "--out", "lies inside")
+    assert validate.output_folder("--out", place / "other", not_inside=shipped) == place / "other"
