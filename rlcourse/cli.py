@@ -140,7 +140,7 @@ def cmd_grade(args):
 def cmd_plugin(args):
     result = args.plugin.run(args)
     if getattr(args, "json", False):
-        print(json.dumps(result))
+        print(json.dumps(result, default=str))      # a Path in a summary prints as its text
     elif result is not None:
         from rlcourse.bench._table import format_result
 
