@@ -79,11 +79,11 @@ def test_the_sidecar_of_a_new_run_records_this_checkout(tmp_path):
     parser = argparse.ArgumentParser()
     _runs.add_arguments(parser, "")
     parser.add_argument("--seeds", type=int, nargs="+")
-    args = parser.parse_args(["--out", str(tmp_path / "r.json"), "--seeds", "3", "4"])
-    run = _runs.Run("demo", args, args.seeds, out_is_file=True)
+    args = parser.parse_args(["--out", str(tmp_path), "--seeds", "3", "4"])
+    run = _runs.Run("demo", args, args.seeds, ["r.json"])
     run.publish({"r.json": "{}"})
     entry = _runs.read_provenance(tmp_path / "r.json")["runs"][0]
-    assert entry["command"] == f"rlcourse train demo --out {tmp_path / 'r.json'} --seeds 3 4"
+    assert entry["command"] == f"rlcourse train demo --out {tmp_path} --seeds 3 4"
     assert entry["seeds"] == [3, 4] and set(entry["packages"]) >= {"python", "numpy", "torch"}
     commit, _ = _runs.git_commit()
     assert entry["commit"] == commit

@@ -26,9 +26,9 @@ def test_schedules_end_as_described():
 
 
 def test_writes_one_run_per_schedule_and_seed_and_is_reproducible(tmp_path):
-    out = tmp_path / "schedules.json"
+    out = tmp_path
     sarsa_schedules.run(_args("--seeds", "0", "1", "--episodes-scale", "0.01", "--out", str(out)))
-    result = json.loads(out.read_text())
+    result = json.loads((out / "sarsa_schedules.json").read_text())
     assert result["env_id"] == "FrozenLake8x8-v1" and result["episodes"] == 300
     assert [(r["schedule"], r["seed"]) for r in result["runs"]] == [
         ("linear", 0), ("linear", 1), ("harmonic", 0), ("harmonic", 1)]
