@@ -110,7 +110,7 @@ def test_every_command_spells_each_idea_the_same_way(command, parser):
     if "--out" in options:     # a folder, checked before any work
         assert options["--out"].metavar == "DIR", f"{command}: --out is a folder"
     for option, action in options.items():
-        if option in ("--seed", "--seeds") and command != "train fetchslide":
+        if option in ("--seed", "--seeds"):
             assert action.__class__.__name__ == "checked(seed)", f"{command} {option} unchecked"
 
 

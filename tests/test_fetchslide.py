@@ -103,10 +103,10 @@ def test_load_policy_errors_name_the_problem(tmp_path):
 
 
 def test_bench_prints_one_json_line(tmp_path, capsys):
-    assert main(["bench", "fetchslide", "--episodes", "2", "--seed-start", "7", "--json"]) == 0
+    assert main(["bench", "fetchslide", "--episodes", "2", "--seed", "7", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert set(result) >= {"success_rate", "mean_final_distance", "seconds"}
-    assert result["episodes"] == 2 and 0.0 <= result["success_rate"] <= 1.0
+    assert result["episodes"] == 2 and result["seed"] == 7 and 0.0 <= result["success_rate"] <= 1.0
     assert main(["bench", "fetchslide", "--episodes", "0", "--json"]) == 2
 
 

@@ -343,7 +343,7 @@ def test_export_command_publishes_an_elite_runs_record_from_its_checkpoint(tmp_p
     run = tmp_path / "elite"
     assert train("--algo", "elite", "--out", run, *TINY_ELITE, "--iterations", 2) == 0
     dest = tmp_path / "data"
-    assert main(["train", "fetchslide-export", str(run), "--to", str(dest), "--name",
+    assert main(["train", "fetchslide-export", str(run), "--out", str(dest), "--name",
                  "report"]) == 0
     record = json.loads((dest / "report.json").read_text())
     assert record["iterations"] == 2 and record["config"]["max_episode_steps"] == 20

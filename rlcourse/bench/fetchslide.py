@@ -1,6 +1,6 @@
 """``rlcourse bench fetchslide``: evaluate a FetchSlide policy on seeded episodes.
 
-    rlcourse bench fetchslide [--checkpoint PATH] --episodes 100 --seed-start S --json
+    rlcourse bench fetchslide [--checkpoint PATH] --episodes 100 --seed S --json
 
 Runs the policy deterministically (no exploration noise) on the episodes that
 ``env.reset(seed=s)`` starts for s = S .. S + episodes - 1, ten environments in lockstep, and
@@ -21,33 +21,31 @@ HELP = "evaluate a FetchSlide policy (default: the shipped one) on seeded episod
 
 
 def add_arguments(parser):
+    from rlcourse import arguments
+
     parser.add_argument("--checkpoint", default="fetchslide", metavar="PATH",
                         help="a policy.pt, checkpoint.pt or run folder of `rlcourse train "
                         "fetchslide` (default: the shipped policy)")
-    parser.add_argument("--episodes", type=int, default=100, metavar="N",
+    parser.add_argument("--episodes", type=int, default=100, metavar="N", action=arguments.COUNT,
                         help="number of episodes (default 100)")
-    parser.add_argument("--seed-start", type=int, default=0, metavar="S",
+    parser.add_argument("--seed", type=int, default=0, metavar="S", action=arguments.SEED,
                         help="episodes use seeds S .. S+N-1 (default 0)")
 
 
 def run(args):
     from rlcourse.fetchslide import evaluate_policy, load_policy
 
-    if args.episodes <= 0:
-        raise UsageError(f"--episodes must be positive, got {args.episodes}")
-    if args.seed_start < 0:
-        raise UsageError(f"--seed-start must be 0 or more, got {args.seed_start}")
     if args.checkpoint != "fetchslide" and not Path(args.checkpoint).exists():
         raise UsageError(f"--checkpoint {args.checkpoint}: no such file or folder")
     policy = load_policy(args.checkpoint)
-    print(f"evaluating {policy} on seeds {args.seed_start}..{args.seed_start + args.episodes - 1}",
+    print(f"evaluating {policy} on seeds {args.seed}..{args.seed + args.episodes - 1}",
           file=sys.stderr)
     start = time.perf_counter()
-    result = evaluate_policy(policy, args.episodes, args.seed_start)
+    result = evaluate_policy(policy, args.episodes, args.seed)
     seconds = time.perf_counter() - start
     return {"policy": str(policy.info.get("path", args.checkpoint)),
             "algo": policy.info.get("algo"),
-            "episodes": args.episodes, "seed_start": args.seed_start,
+            "episodes": args.episodes, "seed": args.seed,
             "success_rate": float(result["success"].mean()),
             "mean_final_distance": round(float(result["final_distance"].mean()), 4),
             "seconds": round(seconds, 2)}

@@ -37,9 +37,11 @@ LAYOUTS = [  # (workers, threads, episodes per cycle)
 
 
 def add_arguments(parser):
-    parser.add_argument("--steps", type=int, default=8000, metavar="N",
+    from rlcourse import arguments
+
+    parser.add_argument("--steps", type=int, default=8000, metavar="N", action=arguments.COUNT,
                         help="environment steps of each training run (default 8000)")
-    parser.add_argument("--save", metavar="FILE",
+    parser.add_argument("--save", metavar="FILE", action=arguments.output_file(".json"),
                         help="also write the result as JSON to FILE (written atomically)")
 
 

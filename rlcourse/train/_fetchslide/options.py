@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from rlcourse import arguments
 from rlcourse.errors import UsageError
 
 # Hyperparameters a user may set; on --resume they must match the checkpoint.
@@ -36,7 +37,7 @@ def add_arguments(parser):
                         "policy.pt, best_policy.pt, snapshots/ (her), iterations.csv (elite)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run whose checkpoint is in DIR")
-    parser.add_argument("--seed", type=int, default=None, metavar="S",
+    parser.add_argument("--seed", type=int, default=None, metavar="S", action=arguments.SEED,
                         help="random seed of a fresh run (default 0)")
     parser.add_argument("--max-minutes", type=float, default=None, metavar="M",
                         help="stop when the run's total training time reaches M minutes")
@@ -136,7 +137,7 @@ def check_not_package(out):
     if target == package or package in target.parents:
         raise UsageError(f"--out {out} lies inside the rlcourse package ({package}); train "
                          "into a folder outside it (say /work/runs/NAME), then publish the "
-                         "result with `rlcourse train fetchslide-export RUN --to "
+                         "result with `rlcourse train fetchslide-export RUN --out "
                          "rlcourse/data/fetchslide`")
 
 
