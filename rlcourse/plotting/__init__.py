@@ -1,10 +1,11 @@
 """Figures for the course, one module per kind of picture:
 
-    grids.py     values and policies on a grid map, as in S&B's figures (units 02-03):
-                 `plot_values`, `plot_policy`, `plot_jack_policy`, `plot_value_surface`
+    grids.py     values and policies on a grid, as in S&B's figures (units 02-06):
+                 `plot_values`, `plot_policy` (over values, a FrozenLake/CliffWalking map
+                 with ``desc=``, or plain cells), `plot_jack_policy`, `plot_value_surface`
     tabular.py   tabular control on FrozenLake and CliffWalking maps (units 05-06): the map,
-                 greedy-policy arrows, Q-value heatmaps, paths; each takes the environment's
-                 action names, since the numberings differ
+                 Q-value heatmaps, paths; each takes the environment's action names, since
+                 the numberings differ
     curves.py    learning curves: the mean over runs with a band for their spread
     colors.py    the course palette: one colour per method (`method_color("Q-learning")`),
                  shades for settings of one method, `REFERENCE` lines, `legend_outside`
