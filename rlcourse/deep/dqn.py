@@ -33,7 +33,7 @@ from gymnasium import spaces
 
 from rlcourse.deep.common import encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
-from rlcourse.policies import epsilon_greedy, linear_schedule
+from rlcourse.policies import linear_schedule
 from rlcourse.progress import progress
 
 
@@ -102,12 +102,33 @@ def dqn_targets(rewards, next_q_target, terminated, gamma, next_q_online=None):
     return rewards + gamma * (1.0 - terminated) * next_value
 
 
+def epsilon_greedy(q_values, epsilon: float, rng):
+    """With probability `epsilon` a uniformly random action, else ``argmax_a Q(s, a)``.
+
+    One row of Q-values gives an ``int``, a batch (rows) an array of actions. Unlike
+    `rlcourse.policies.epsilon_greedy`, which breaks ties at random as S&B's tables need,
+    the greedy action is the first of tied maxima, as in Mnih et al.'s and SB3's DQN: a
+    network's Q-values are rarely exactly equal, but they can be (seed 1 of the shipped
+    CartPole curves meets one such tie in 50,000 steps), and a random tie-break would draw
+    from the generator and change the rest of the run.
+    """
+    q = np.asarray(q_values)
+    if q.ndim == 1:
+        if rng.random() < epsilon:
+            return int(rng.integers(q.shape[-1]))
+        return int(q.argmax())
+    actions = q.argmax(axis=1)
+    explore = rng.random(len(actions)) < epsilon
+    actions[explore] = rng.integers(0, q.shape[-1], explore.sum())
+    return actions
+
+
 class DQN:
     """Deep Q-network agent for a discrete action space (Mnih et al. 2015).
 
     Algorithm (per environment step t):
-      1. a = random with probability epsilon(t), else argmax_a Q(s, a), ties at random
-         (`rlcourse.policies.epsilon_greedy`; epsilon(t) a `linear_schedule`)
+      1. a = random with probability epsilon(t), else argmax_a Q(s, a) (`epsilon_greedy`;
+         epsilon(t) is a `rlcourse.policies.linear_schedule` of the step)
       2. step the environment, store (s, a, r, s', terminated) in the replay buffer
       3. every `train_freq` steps after `learning_starts`: `gradient_steps` times, sample a
          batch, regress Q(s, a) on y = r + gamma (1 - terminated) max_a' Q_bar(s', a')
@@ -200,16 +221,15 @@ class DQN:
     def predict(self, obs, deterministic: bool = False):
         """The action for `obs` (or actions for a batch) and ``None`` (SB3's signature).
 
-        Deterministic: argmax_a Q(obs, a) (the first of tied actions). Otherwise (the
-        default, as in SB3) `rlcourse.policies.epsilon_greedy` with the current exploration
-        rate.
+        Deterministic: argmax_a Q(obs, a). Otherwise (the default, as in SB3)
+        `epsilon_greedy` with the current exploration rate.
         """
         single = is_single(self.observation_space, obs)
         q = self.q_values(obs)
-        if deterministic:
+        if deterministic:          # draws nothing: evaluations leave training's generator alone
             actions = q.argmax(axis=1)
         else:
-            actions = np.asarray(epsilon_greedy(q, self.exploration_rate, self.rng))
+            actions = epsilon_greedy(q, self.exploration_rate, self.rng)
         return (int(actions[0]) if single else actions), None
 
     # -- learning -----------------------------------------------------------------------
