@@ -89,6 +89,19 @@ def _resumed_run(state, keys):
             if k in state}
 
 
+def start(args, out, algo, options, config_class, agent_class, what):
+    """``(config, agent, rng, state, seed)`` of a run: restored from its checkpoint with
+    ``--resume`` (`state` is the checkpoint's), or fresh from the command line (`state`
+    None; the seed is ``--seed``, default 0)."""
+    if args.resume:
+        state, config, agent, rng = restore(args, out, algo, options, config_class,
+                                            agent_class, what)
+        return config, agent, rng, state, state["seed"]
+    seed = 0 if args.seed is None else args.seed
+    config = config_class(**opts.hyperparameters(args, options, config_class().to_dict()))
+    return config, agent_class(config, seed=seed), np.random.default_rng(seed), None, seed
+
+
 def train_loop(algorithm, args, out, stop, removed=()):
     """Run `algorithm` until its budget, a time limit or a stop; returns the run's summary.
 
@@ -227,16 +240,11 @@ class HerRun:
         from rlcourse.deep.her import HERAgent, HERConfig
 
         torch.set_num_threads(args.threads or 1)
-        if args.resume:
-            state, self.config, self.agent, self.rng = restore(
-                args, out, "her", opts.HER_OPTIONS, HERConfig, HERAgent, "the HER networks")
+        self.config, self.agent, self.rng, state, seed = start(
+            args, out, "her", opts.HER_OPTIONS, HERConfig, HERAgent, "the HER networks")
+        if state is not None:
             self.run = _resumed_run(state, ("cycles",))
         else:
-            seed = 0 if args.seed is None else args.seed
-            self.config = HERConfig(**opts.hyperparameters(args, opts.HER_OPTIONS,
-                                                           HERConfig().to_dict()))
-            self.agent = HERAgent(self.config, seed=seed)
-            self.rng = np.random.default_rng(seed)
             self.run = _new_run(seed, {"eval_every": args.eval_every or 10_000,
                                        "eval_episodes": args.eval_episodes or 50,
                                        "workers": 1 if args.workers is None else args.workers})
@@ -328,19 +336,13 @@ class EliteRun:
         from rlcourse.deep.elite import EliteAgent, EliteConfig
 
         torch.set_num_threads(1)
-        if args.resume:
-            state, self.config, self.agent, self.rng = restore(
-                args, out, "elite", opts.ELITE_OPTIONS, EliteConfig, EliteAgent,
-                "the elite policy")
+        self.config, self.agent, self.rng, state, seed = start(
+            args, out, "elite", opts.ELITE_OPTIONS, EliteConfig, EliteAgent, "the elite policy")
+        if state is not None:
             if args.forget_on_resume:
                 self.agent.forget()
             self.run = _resumed_run(state, ("iterations",))
         else:
-            seed = 0 if args.seed is None else args.seed
-            self.config = EliteConfig(**opts.hyperparameters(args, opts.ELITE_OPTIONS,
-                                                             EliteConfig().to_dict()))
-            self.agent = EliteAgent(self.config, seed=seed)
-            self.rng = np.random.default_rng(seed)
             per_iteration = self.config.trajectories * self.config.max_episode_steps
             self.run = _new_run(seed, {"eval_every": args.eval_every or 10 * per_iteration,
                                        "eval_episodes": args.eval_episodes or 50})
