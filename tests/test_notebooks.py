@@ -1,4 +1,4 @@
-"""Checks of the committed notebooks' form; nbval executes them and compares their outputs.
+"""Checks of the committed notebooks' form; nbval executes the lectures and compares outputs.
 
 Figures are checked on the matplotlib objects, not on the source text. Three tests make
 that hold for every figure a lecture shows:
@@ -11,8 +11,9 @@ that hold for every figure a lecture shows:
   (`test_nbval_fails_exactly_the_cells_that_show_a_figure_breaking_the_rules`);
 - the rules themselves, figure by figure: tests/test_plotting.py (`figure_problems`).
 
-Solutions are not executed by nbval: tests/test_grading.py runs each one in the grader (see
-conftest.py). Their figures are drawn by the course's code but not checked by these rules.
+Solutions are not executed by nbval (pyproject.toml's testpaths): tests/test_grading.py runs
+each one, once, in the grader. They do not call check_figures(), so their figures are not
+checked by these rules.
 """
 
 import re
@@ -156,7 +157,8 @@ def test_every_lecture_section_that_shows_results_asserts_them(path):
         f"{unchecked}"
 
 
-GOOD = "fig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\nax.set(title='a line', xlabel='x (m)', ylabel='y (m)')"
+GOOD = ("fig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
+        "ax.set(title='a line', xlabel='x (m)', ylabel='y (m)')")
 
 
 def test_nbval_fails_exactly_the_cells_that_show_a_figure_breaking_the_rules(tmp_path):
