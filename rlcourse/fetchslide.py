@@ -157,31 +157,13 @@ def sparse_reward(achieved_goal, desired_goal, threshold=DISTANCE_THRESHOLD):
 
 # --- files that hold weights, never code ------------------------------------------------------
 
-def _plain(obj):
-    """`obj` with numpy arrays turned into tensors and numpy scalars into Python numbers, so
-    that ``torch.load(weights_only=True)`` can read it back (it refuses numpy objects)."""
-    import torch
-
-    if isinstance(obj, np.ndarray):
-        return torch.from_numpy(np.array(obj))
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, str):
-        return str(obj)              # str subclasses such as torch.__version__ too
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return type(obj)(_plain(v) for v in obj)
-    return obj
-
-
 def save_file(path, **state):
     """Save `state` atomically (`rlcourse.deep.nets.save_checkpoint`) in a form that
     `load_file` reads without unpickling arbitrary objects: tensors, numbers, strings and
-    containers only."""
+    containers only (`rlcourse.deep.nets.plain`)."""
     from rlcourse.deep.nets import save_checkpoint
 
-    return save_checkpoint(path, **_plain(state))
+    return save_checkpoint(path, **state)
 
 
 def load_file(path, required=()):

@@ -658,11 +658,6 @@ def _moving_obstacles_policy(path):
     return load_policy(path)
 
 
-_NETS_REASON = ("rlcourse.deep.nets.load_checkpoint (engineer B's) calls torch.load with "
-                "weights_only=False: the file's code runs. Save the spaces, hyperparameters "
-                "and histories as plain data, then load with weights_only=True")
-_unsafe = pytest.mark.xfail(strict=True, reason=_NETS_REASON)
-
 LOADERS = [
     # (id, loader, file name, marks)
     ("fetchslide.load_file", _fetchslide("load_file"), "policy.pt", ()),
@@ -670,15 +665,15 @@ LOADERS = [
     ("rlcourse.load_policy", _top_level_load_policy, "policy.pt", ()),
     ("train fetchslide load_run", _fetchslide_run, "checkpoint.pt", ()),
     ("HERAgent.load", _agent("rlcourse.deep.her", "HERAgent"), "her.pt", ()),
-    ("deep.nets.load_checkpoint", _nets, "checkpoint.pt", (_unsafe,)),
-    ("DQN.load", _agent("rlcourse.deep.dqn", "DQN"), "dqn.pt", (_unsafe,)),
-    ("A2C.load", _agent("rlcourse.deep.actor_critic", "A2C"), "a2c.pt", (_unsafe,)),
+    ("deep.nets.load_checkpoint", _nets, "checkpoint.pt", ()),
+    ("DQN.load", _agent("rlcourse.deep.dqn", "DQN"), "dqn.pt", ()),
+    ("A2C.load", _agent("rlcourse.deep.actor_critic", "A2C"), "a2c.pt", ()),
     ("OneStepActorCritic.load", _agent("rlcourse.deep.actor_critic", "OneStepActorCritic"),
-     "osac.pt", (_unsafe,)),
+     "osac.pt", ()),
     ("REINFORCE.load", _agent("rlcourse.deep.reinforce", "REINFORCE"), "reinforce.pt",
-     (_unsafe,)),
-    ("train cartpole load_policy", _cartpole_policy, "dqn.pt", (_unsafe,)),
-    ("train moving-obstacles load_policy", _moving_obstacles_policy, "a2c.pt", (_unsafe,)),
+     ()),
+    ("train cartpole load_policy", _cartpole_policy, "dqn.pt", ()),
+    ("train moving-obstacles load_policy", _moving_obstacles_policy, "a2c.pt", ()),
 ]
 
 
