@@ -26,7 +26,3 @@ def progress(iterable=None, **kwargs):
 
     return tqdm(iterable, **kwargs)
 
-
-def trange(n, **kwargs):
-    """`progress(range(n))`."""
-    return progress(range(n), **kwargs)

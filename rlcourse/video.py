@@ -7,7 +7,6 @@ a cell that shows one with ``# NBVAL_IGNORE_OUTPUT``.
 
 import base64
 import io
-import os
 
 import numpy as np
 from PIL import Image
@@ -60,18 +59,3 @@ def animation(frames, fps=10, width=240):
 
     data = base64.b64encode(gif_bytes(frames, fps, width)).decode("ascii")
     return HTML(f'<img src="data:image/gif;base64,{data}" width="{width}"/>')
-
-
-def save_gif(frames, path, fps=10, width=240):
-    """Write `frames` to a GIF file at `path` (checked first; written atomically, so a
-    failure never leaves half a file or replaces a good one)."""
-    path = validate.output_file("path", path)
-    data = gif_bytes(frames, fps, width)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
-    try:
-        partial.write_bytes(data)
-        os.replace(partial, path)
-    finally:
-        partial.unlink(missing_ok=True)
-    return path

@@ -364,17 +364,7 @@ _FRAMES = [np.zeros((8, 8, 3), np.uint8)]
 LIBRARY_CASES += [
     ("gif_bytes fps=0", _video("gif_bytes", _FRAMES, fps=0), ValueError, ["fps", "0"]),
     ("gif_bytes width=0", _video("gif_bytes", _FRAMES, width=0), ValueError, ["width", "0"]),
-    ("save_gif into /proc", _video("save_gif", _FRAMES, "/proc/x.gif"), ValueError,
-     ["path", "/proc/x.gif", "system folder"]),
 ]
-
-
-def test_save_gif_refuses_a_folder_and_leaves_no_partial_file(tmp_path):
-    from rlcourse import video
-
-    refused(lambda: video.save_gif(_FRAMES, tmp_path), ValueError, "path", "is a folder")
-    assert video.save_gif(_FRAMES, tmp_path / "a.gif") == tmp_path / "a.gif"
-    assert listing(tmp_path) == ["a.gif"]
 
 
 def _grid(**settings):
