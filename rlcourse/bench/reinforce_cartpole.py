@@ -1,4 +1,4 @@
-"""REINFORCE on CartPole-v1 (seed 001, question 15): episodes until solved, per seed.
+"""REINFORCE on CartPole-v1 (the tutorial sheet, question 15): episodes until solved, per seed.
 
     rlcourse bench reinforce-cartpole --seeds 0 1 2 --json
 

@@ -5,6 +5,6 @@
     reinforce.py    REINFORCE (S&B 13.3) with the return variants and a baseline (13.4)
     dqn.py          DQN (Mnih et al. 2015), Double DQN
     actor_critic.py one-step actor-critic (S&B 13.5) and A2C
-    elite.py        seed 002's elite-batch policy gradient on FetchSlide
+    elite.py        the student report's elite-batch policy gradient on FetchSlide
     her.py          goal-conditioned actor-critic with Hindsight Experience Replay
 """

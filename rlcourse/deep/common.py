@@ -51,7 +51,7 @@ def encode(space, obs) -> np.ndarray:
     """Observations as float32 network inputs, shape (batch, feature_size(space)).
 
     A Box (or MultiBinary) observation is flattened; a Discrete one becomes a one-hot vector
-    (seed 000's ``torch.eye(n_states)[state]``: a network on a Discrete space is a table in
+    (the student's conversation's ``torch.eye(n_states)[state]``: a network on a Discrete space is a table in
     disguise); a MultiDiscrete one becomes the concatenated one-hot vectors of its
     components. Both count from the space's ``start``: value ``start`` is the first slot. A
     single observation gives batch 1.

@@ -30,7 +30,7 @@ hand-written gradient-ascent step, once per episode or per batch of episodes; it
 ``gamma^t`` factor (which would make late steps count for almost nothing); and it offers the
 weight variants as options:
 
-* ``returns="total"``: every step gets the whole episode's return G_0, as in seed 000's
+* ``returns="total"``: every step gets the whole episode's return G_0, as in the student's conversation's
   FrozenLake code. Unbiased, but an action is credited with rewards that came before it.
 * ``returns="reward_to_go"`` (default): step t gets G_t, the return that followed it.
 * ``gamma``: the discount inside G (1.0 = undiscounted).
@@ -98,7 +98,7 @@ def normalize(values, eps: float = 1e-8):
     """``(values - mean) / (std + eps)`` with the population std (a one-element batch gives 0).
 
     Works on numpy arrays and torch tensors. (``torch.std`` defaults to the n - 1 estimate,
-    which is NaN for one value: seed 001's CartPole code divides by it.)
+    which is NaN for one value: the tutorial sheet's CartPole code divides by it.)
     """
     if isinstance(values, torch.Tensor):
         return (values - values.mean()) / (values.std(correction=0) + eps)
@@ -124,11 +124,11 @@ def reinforce_loss(log_probs: torch.Tensor, weights) -> torch.Tensor:
 
 class CategoricalPolicy(nn.Module):
     """pi(a|s, theta): an MLP from the encoded observation (`rlcourse.deep.common.encode`:
-    one-hot for a Discrete space, as seed 000's ``torch.eye(n_states)[state]``) to one logit
+    one-hot for a Discrete space, as the student's conversation's ``torch.eye(n_states)[state]``) to one logit
     per action.
 
     With ``hidden_sizes=()`` it is a single linear layer followed by a softmax, which is
-    seed 000's ``PolicyNet`` for FrozenLake. Logits (not probabilities) are returned, and
+    the student's conversation's ``PolicyNet`` for FrozenLake. Logits (not probabilities) are returned, and
     log-probabilities are taken with ``log_softmax``, which is exact where
     ``torch.log(torch.softmax(...))`` underflows to ``-inf``.
     """
@@ -188,7 +188,7 @@ class Config:
     hidden_sizes: tuple = (64,)      # hidden layers of the policy (and of the baseline)
     lr: float = 0.01                 # the policy optimizer's learning rate (alpha_theta)
     gamma: float = 0.99              # discount inside the return G
-    returns: str = "reward_to_go"    # "total": G_0 for every step (seed 000); "reward_to_go": G_t
+    returns: str = "reward_to_go"    # "total": G_0 for every step (the student's conversation); "reward_to_go": G_t
     normalize: bool = False          # standardise the weights of each batch
     baseline: bool = False           # subtract a learned v(S_t, w) (S&B 13.4)
     baseline_lr: float = 0.01        # the value network's learning rate (alpha_w)

@@ -1,4 +1,4 @@
-"""Grid soccer (seed 001, question 13): independent REINFORCE for both teams.
+"""Grid soccer (the tutorial sheet, question 13): independent REINFORCE for both teams.
 
     rlcourse train reinforce-soccer --out rlcourse/data/reinforce --publish
 

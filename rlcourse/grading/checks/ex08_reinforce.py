@@ -97,7 +97,7 @@ def normalize_three_returns(normalize_returns):
 
 @EXERCISE.check("08.normalize_returns", points=1)
 def normalize_one_step(normalize_returns):
-    """a one-step episode gives 0, not NaN (seed 001's bug)"""
+    """a one-step episode gives 0, not NaN (the tutorial sheet's bug)"""
     _check_normalize(normalize_returns, [5.0], "a single return [5]")
 
 
