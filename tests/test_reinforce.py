@@ -196,3 +196,23 @@ def test_benchmark_output_format():
     bad = parser.parse_args(["--eval-every", "3"])
     with pytest.raises(UsageError, match="multiple of the batch"):
         bench.run(bad)
+
+
+def test_the_stopping_rule_keeps_the_policy_that_solved_and_scores_it_on_held_out_episodes(
+        monkeypatch):
+    from rlcourse.bench import reinforce_cartpole as bench
+
+    monkeypatch.setattr(bench, "THRESHOLD", 0.0)        # the first evaluation "solves"
+    monkeypatch.setattr(bench, "HELD_OUT_EPISODES", 3)
+    seen = []
+    real = bench.evaluate
+    monkeypatch.setattr(bench, "evaluate",
+                        lambda policy, envs, seed: seen.append((len(envs), seed))
+                        or real(policy, envs, seed))
+    stopped = bench.train_one(0, episodes=20, eval_every=5, eval_episodes=2,
+                              stop_when_solved=True)
+    assert stopped["solved_episode"] == 5 and len(stopped["curve"]) == 1   # stopped there
+    assert seen == [(2, bench.EVAL_SEED), (3, bench.HELD_OUT_SEED)]
+    assert stopped["final_eval"] > 0
+    kept_on = bench.train_one(0, episodes=20, eval_every=5, eval_episodes=2)
+    assert kept_on["solved_episode"] == 5 and len(kept_on["curve"]) == 4   # trains on

@@ -13,7 +13,8 @@ for every seed.
 The last line (with --json) is one object keyed by seed (as a string), each holding
 ``solved_episode`` and ``solved_step`` (training episodes and environment steps until the
 first evaluation at or above the threshold; null if never), ``final_eval`` (the mean of the
-evaluation after the last training episode) and ``seconds``. ``--save FILE`` also writes every
+evaluation after the last training episode; with ``--stop-when-solved``, which stops at the
+first solve and keeps that policy, its mean on 100 held-out episodes) and ``seconds``. ``--save FILE`` also writes every
 evaluation (seed, episode, timesteps, mean and std of the 20 returns) as JSON, which is how
 ``rlcourse/data/reinforce/cartpole_curves.json`` was made. The log is written atomically at
 the end (a reader sees the old file or the whole new one), with its provenance beside it as
@@ -43,6 +44,8 @@ THRESHOLD = 475.0
 EVAL_EPISODES = 20
 EVAL_EVERY = 10
 EVAL_SEED = 10_000
+HELD_OUT_EPISODES = 100
+HELD_OUT_SEED = 50_000      # episodes no evaluation during training starts from
 
 #: the course's best configuration (unit 08 compares it with the simpler variants)
 BEST = dict(returns="reward_to_go", gamma=0.99, normalize=True, baseline=True,
@@ -62,13 +65,25 @@ def add_arguments(parser):
     parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT,
                         default=EVAL_EPISODES,
                         help=f"episodes per evaluation (default {EVAL_EPISODES})")
+    parser.add_argument("--stop-when-solved", action="store_true",
+                        help="stop training at the first evaluation that reaches 475 and keep "
+                        "that policy (a stopping rule); its final evaluation is then on "
+                        f"{HELD_OUT_EPISODES} held-out episodes")
     parser.add_argument("--save", metavar="FILE", action=arguments.output_file(".json"),
                         help="also write every evaluation to FILE (JSON)")
 
 
 def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
-              eval_episodes: int = EVAL_EPISODES, **overrides) -> dict:
-    """Train one seed; return the solved point, the final evaluation and the curve."""
+              eval_episodes: int = EVAL_EPISODES, stop_when_solved: bool = False,
+              **overrides) -> dict:
+    """Train one seed; return the solved point, the final evaluation and the curve.
+
+    With `stop_when_solved`, training stops at the first evaluation that reaches the
+    threshold (the policy that reached it is kept), and ``final_eval`` is the mean return of
+    that policy on `HELD_OUT_EPISODES` episodes seeded from `HELD_OUT_SEED`, which no
+    evaluation during training used: the stopping rule chose the policy on the 20
+    evaluation episodes, so only other episodes say whether it holds.
+    """
     config = {**BEST, **overrides}
     if eval_every % config["batch_episodes"]:
         raise UsageError(f"--eval-every {eval_every} must be a multiple of the batch of "
@@ -88,12 +103,19 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
             nonlocal solved
             if solved is None and point["mean"] >= THRESHOLD:
                 solved = point
+                if stop_when_solved:
+                    return False
 
     agent.learn(total_episodes=episodes, callback=evaluate_every, progress_bar=False)
+    final = curve[-1]["mean"] if curve else None
+    if stop_when_solved:
+        held_out = [gym.make(ENV_ID) for _ in range(HELD_OUT_EPISODES)]
+        final = float(evaluate(lambda obs: agent.predict(obs, deterministic=True)[0],
+                               held_out, HELD_OUT_SEED).mean())
     seconds = time.perf_counter() - start
     return {"solved_episode": solved and solved["episode"],
             "solved_step": solved and solved["timesteps"],
-            "final_eval": curve[-1]["mean"] if curve else None,
+            "final_eval": final,
             "seconds": round(seconds, 1), "curve": curve,
             "train_returns": [h["return"] for h in agent.history]}
 
@@ -103,9 +125,11 @@ def run(args):
     started, wall, cpu = datetime.now(timezone.utc), time.perf_counter(), time.process_time()
     result, log = {}, {"config": {**BEST, "hidden_sizes": list(BEST["hidden_sizes"])},
                        "threshold": THRESHOLD, "eval_episodes": args.eval_episodes,
-                       "eval_every": args.eval_every, "runs": {}}
+                       "eval_every": args.eval_every, "stop_when_solved": args.stop_when_solved,
+                       "runs": {}}
     for seed in args.seeds:
-        one = train_one(seed, args.episodes, args.eval_every, args.eval_episodes)
+        one = train_one(seed, args.episodes, args.eval_every, args.eval_episodes,
+                        args.stop_when_solved)
         print(f"seed {seed}: solved at episode {one['solved_episode']}, final eval "
               f"{one['final_eval']}, {one['seconds']} s", file=sys.stderr)
         log["runs"][str(seed)] = {"curve": one.pop("curve"),
@@ -117,6 +141,7 @@ def run(args):
         command = shlex.join(["rlcourse", "bench", NAME, "--seeds", *map(str, args.seeds),
                               "--episodes", str(args.episodes), "--eval-every",
                               str(args.eval_every), "--eval-episodes", str(args.eval_episodes),
+                              *(["--stop-when-solved"] if args.stop_when_solved else []),
                               "--save", args.save])
         write_with_provenance(Path(args.save), json.dumps(log, separators=(",", ":")), command,
                               args.seeds, started, wall, cpu)
