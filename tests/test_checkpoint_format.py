@@ -57,7 +57,10 @@ def test_a_checkpoint_of_pickled_objects_is_refused(tmp_path):
     torch.save({"kind": "dqn", "observation_space": spaces.Box(-1.0, 1.0, (4,))}, path)
     with pytest.raises(UsageError, match="refused") as caught:
         load_checkpoint(path)
-    assert str(path) in str(caught.value)
+    assert str(path) in str(caught.value) and "earlier rlcourse" in str(caught.value)
+    state = torch.load(path, weights_only=False)     # the conversion the message names
+    save_checkpoint(path, **state)
+    assert load_checkpoint(path)["observation_space"] == spaces.Box(-1.0, 1.0, (4,))
 
 
 @pytest.mark.parametrize("name", ["cartpole/dqn.pt", "cartpole/a2c.pt",

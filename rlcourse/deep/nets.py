@@ -172,9 +172,15 @@ def load_checkpoint(path, required=()) -> dict:
     except Exception as error:
         text = str(error)
         if "Unsupported global" in text or "GLOBAL" in text:
+            earlier = ("; if it is your own checkpoint from an earlier rlcourse (which "
+                       "pickled Gymnasium spaces), convert it once, trusting it: state = "
+                       "torch.load(path, weights_only=False), then "
+                       "rlcourse.deep.nets.save_checkpoint(path, **state)"
+                       if "gymnasium.spaces" in text else "")
             raise UsageError(f"{path} holds objects other than weights and numbers (loading "
                              "it would run code it contains); refused. Only load checkpoints "
-                             "written by this rlcourse, from a source you trust") from None
+                             f"written by this rlcourse, from a source you trust{earlier}") \
+                from None
         raise UsageError(f"cannot read checkpoint {path} ({type(error).__name__}: "
                          f"{text[:200]}); it may be truncated or not a checkpoint") from None
     if not isinstance(state, dict):
