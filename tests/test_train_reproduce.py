@@ -203,3 +203,16 @@ def test_dqn_grids_dqn_first_evaluations_reproduce(env):
               if (r["env"], r["method"], r["seed"]) == (env, "dqn", 0)][:2]
     assert [s for s, _ in rows] == [s for s, _ in logged]
     assert close([m for _, m in rows], [m for _, m in logged])
+
+
+def test_reinforce_cartpole_stopping_rule_reproduces_a_shipped_seed():
+    import json
+
+    from rlcourse.bench import reinforce_cartpole as bench
+
+    shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_stopping.json").read_text())
+    logged = shipped["runs"]["202"]
+    again = bench.train_one(202, stop_when_solved=True)
+    assert (again["solved_episode"], again["stopped_episode"]) == (
+        logged["solved_episode"], logged["stopped_episode"])
+    assert close([again["final_eval"]], [logged["final_eval"]])

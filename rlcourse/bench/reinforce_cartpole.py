@@ -14,8 +14,10 @@ The last line (with --json) is one object keyed by seed (as a string), each hold
 ``solved_episode`` and ``solved_step`` (training episodes and environment steps until the
 first evaluation at or above the threshold; null if never), ``final_eval`` (the mean of the
 evaluation after the last training episode; with ``--stop-when-solved``, which stops at the
-first solve and keeps that policy, its mean on 100 held-out episodes) and ``seconds``. ``--save FILE`` also writes every
-evaluation (seed, episode, timesteps, mean and std of the 20 returns) as JSON, which is how
+first of three evaluations in a row at 475 or more and keeps that policy
+(``stopped_episode``), its mean on 100 held-out episodes) and ``seconds``. ``--save FILE`` also writes every
+evaluation (seed, episode, timesteps, mean and std of the 20 returns) and each seed's
+summary above as JSON, which is how
 ``rlcourse/data/reinforce/cartpole_curves.json`` was made. The log is written atomically at
 the end (a reader sees the old file or the whole new one), with its provenance beside it as
 ``FILE.provenance.json`` (`rlcourse.train._runs`).
@@ -45,6 +47,7 @@ EVAL_EPISODES = 20
 EVAL_EVERY = 10
 EVAL_SEED = 10_000
 HELD_OUT_EPISODES = 100
+SOLVED_STREAK = 3           # the stopping rule: this many evaluations in a row at 475 or more
 HELD_OUT_SEED = 50_000      # episodes no evaluation during training starts from
 
 #: the course's best configuration (unit 08 compares it with the simpler variants)
@@ -66,9 +69,9 @@ def add_arguments(parser):
                         default=EVAL_EPISODES,
                         help=f"episodes per evaluation (default {EVAL_EPISODES})")
     parser.add_argument("--stop-when-solved", action="store_true",
-                        help="stop training at the first evaluation that reaches 475 and keep "
-                        "that policy (a stopping rule); its final evaluation is then on "
-                        f"{HELD_OUT_EPISODES} held-out episodes")
+                        help=f"stop training once {SOLVED_STREAK} evaluations in a row reach "
+                        "475 and keep that policy (a stopping rule); its final evaluation is "
+                        f"then on {HELD_OUT_EPISODES} held-out episodes")
     parser.add_argument("--save", metavar="FILE", action=arguments.output_file(".json"),
                         help="also write every evaluation to FILE (JSON)")
 
@@ -78,11 +81,13 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
               **overrides) -> dict:
     """Train one seed; return the solved point, the final evaluation and the curve.
 
-    With `stop_when_solved`, training stops at the first evaluation that reaches the
-    threshold (the policy that reached it is kept), and ``final_eval`` is the mean return of
-    that policy on `HELD_OUT_EPISODES` episodes seeded from `HELD_OUT_SEED`, which no
-    evaluation during training used: the stopping rule chose the policy on the 20
-    evaluation episodes, so only other episodes say whether it holds.
+    With `stop_when_solved`, training stops once `SOLVED_STREAK` evaluations in a row reach
+    the threshold (the policy at the last of them is kept; ``stopped_episode``), and
+    ``final_eval`` is the mean return of that policy on `HELD_OUT_EPISODES` episodes seeded
+    from `HELD_OUT_SEED`, which no evaluation during training used: the stopping rule chose
+    the policy on the 20 evaluation episodes, so only other episodes say whether it holds.
+    (Stopping at the first solve held on 2 of 3 seeds, 451 on the third: one good
+    evaluation of 20 episodes can be luck; three in a row held on the 6 seeds tried.)
     """
     config = {**BEST, **overrides}
     if eval_every % config["batch_episodes"]:
@@ -91,7 +96,7 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
     start = time.perf_counter()
     agent = REINFORCE(ENV_ID, seed=seed, **config)
     envs = [gym.make(ENV_ID) for _ in range(eval_episodes)]
-    curve, solved = [], None
+    curve, solved, streak = [], None, 0
 
     def evaluate_every(agent):       # after every update (episodes, not steps, are counted)
         if agent.episodes_done % eval_every == 0:
@@ -100,11 +105,12 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
             point = {"episode": agent.episodes_done, "timesteps": agent.num_timesteps,
                      "mean": float(returns.mean()), "std": float(returns.std())}
             curve.append(point)
-            nonlocal solved
+            nonlocal solved, streak
             if solved is None and point["mean"] >= THRESHOLD:
                 solved = point
-                if stop_when_solved:
-                    return False
+            streak = streak + 1 if point["mean"] >= THRESHOLD else 0
+            if stop_when_solved and streak >= SOLVED_STREAK:
+                return False
 
     agent.learn(total_episodes=episodes, callback=evaluate_every, progress_bar=False)
     final = curve[-1]["mean"] if curve else None
@@ -116,6 +122,7 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
     return {"solved_episode": solved and solved["episode"],
             "solved_step": solved and solved["timesteps"],
             "final_eval": final,
+            **({"stopped_episode": agent.episodes_done} if stop_when_solved else {}),
             "seconds": round(seconds, 1), "curve": curve,
             "train_returns": [h["return"] for h in agent.history]}
 
@@ -133,7 +140,7 @@ def run(args):
         print(f"seed {seed}: solved at episode {one['solved_episode']}, final eval "
               f"{one['final_eval']}, {one['seconds']} s", file=sys.stderr)
         log["runs"][str(seed)] = {"curve": one.pop("curve"),
-                                  "train_returns": one.pop("train_returns")}
+                                  "train_returns": one.pop("train_returns"), **one}
         result[str(seed)] = one
     if args.save:     # atomically: a reader sees the old log or the whole new one
         from rlcourse.train._runs import write_with_provenance
