@@ -209,10 +209,12 @@ def test_the_stopping_rule_keeps_the_policy_that_solved_and_scores_it_on_held_ou
     monkeypatch.setattr(bench, "evaluate",
                         lambda policy, envs, seed: seen.append((len(envs), seed))
                         or real(policy, envs, seed))
-    stopped = bench.train_one(0, episodes=20, eval_every=5, eval_episodes=2,
+    stopped = bench.train_one(0, episodes=40, eval_every=5, eval_episodes=2,
                               stop_when_solved=True)
-    assert stopped["solved_episode"] == 5 and len(stopped["curve"]) == 1   # stopped there
-    assert seen == [(2, bench.EVAL_SEED), (3, bench.HELD_OUT_SEED)]
+    assert stopped["solved_episode"] == 5 and len(stopped["curve"]) == bench.SOLVED_STREAK
+    assert stopped["stopped_episode"] == 5 * bench.SOLVED_STREAK       # three in a row
+    assert seen == [(2, bench.EVAL_SEED)] * bench.SOLVED_STREAK + [(3, bench.HELD_OUT_SEED)]
     assert stopped["final_eval"] > 0
-    kept_on = bench.train_one(0, episodes=20, eval_every=5, eval_episodes=2)
-    assert kept_on["solved_episode"] == 5 and len(kept_on["curve"]) == 4   # trains on
+    kept_on = bench.train_one(0, episodes=40, eval_every=5, eval_episodes=2)
+    assert kept_on["solved_episode"] == 5 and len(kept_on["curve"]) == 8   # trains on
+    assert "stopped_episode" not in kept_on
