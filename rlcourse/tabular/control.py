@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rlcourse import validate
 from rlcourse.policies import as_schedule, epsilon_greedy
 from rlcourse.tabular.episodes import discrete_spaces, initial_table, run_episode
 
@@ -32,6 +33,32 @@ __all__ = ["q_learning_update", "sarsa_update", "expected_sarsa_update", "greedy
 
 # --- one-step updates -------------------------------------------------------------------------
 
+#: The types of an index that pass `_check_index` at the cost of one set lookup (any other
+#: goes through `validate.index`, which accepts every integer type and refuses the rest).
+INDEX_TYPES = frozenset({int, np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16,
+                         np.uint32, np.uint64, np.intp})
+
+
+def _check_index(table, name, i, axis):
+    """Refuse an index outside the table's `axis` (a negative one would count from the end).
+    Cheap on the fast path: a plain int in range passes with two comparisons."""
+    n = table.shape[axis]
+    if type(i) not in INDEX_TYPES or not 0 <= i < n:
+        validate.index(name, i, n)
+
+
+def _check_step(Q, state, action, next_state, terminated, alpha, gamma):
+    """The checks of a one-step update, cheap enough to run on every step: a number in
+    range passes with a comparison (nan fails every comparison and reaches the message)."""
+    if type(alpha) is not float or not 0.0 < alpha <= 1.0:
+        validate.step_size("alpha", alpha)
+    if type(gamma) is not float or not 0.0 <= gamma <= 1.0:
+        validate.discount("gamma", gamma)
+    _check_index(Q, "state", state, 0)
+    _check_index(Q, "action", action, 1)
+    if not terminated:
+        _check_index(Q, "next_state", next_state, 0)
+
 def q_learning_update(Q, state, action, reward, next_state, terminated, alpha, gamma) -> float:
     """One Q-learning step (S&B eq. 6.8, box "Q-learning (off-policy TD control)", 6.5).
 
@@ -40,6 +67,7 @@ def q_learning_update(Q, state, action, reward, next_state, terminated, alpha, g
 
     Updates `Q` in place and returns the TD error.
     """
+    _check_step(Q, state, action, next_state, terminated, alpha, gamma)
     target = reward if terminated else reward + gamma * max(Q[next_state].tolist())
     delta = target - Q[state, action]
     Q[state, action] += alpha * delta
@@ -55,6 +83,9 @@ def sarsa_update(Q, state, action, reward, next_state, next_action, terminated, 
 
     Updates `Q` in place and returns the TD error.
     """
+    _check_step(Q, state, action, next_state, terminated, alpha, gamma)
+    if not terminated:
+        _check_index(Q, "next_action", next_action, 1)
     target = reward if terminated else reward + gamma * Q[next_state, next_action]
     delta = target - Q[state, action]
     Q[state, action] += alpha * delta
@@ -70,6 +101,9 @@ def expected_sarsa_update(Q, state, action, reward, next_state, terminated, alph
 
     Updates `Q` in place and returns the TD error.
     """
+    _check_step(Q, state, action, next_state, terminated, alpha, gamma)
+    if type(epsilon) is not float or not 0.0 <= epsilon <= 1.0:
+        validate.probability("epsilon", epsilon)
     if terminated:
         target = reward
     else:
@@ -121,10 +155,11 @@ class _Run:
     of the current episode, the statistics of every episode and the callback."""
 
     def __init__(self, env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback):
-        if int(n_episodes) != n_episodes or n_episodes < 0:
-            raise ValueError(f"n_episodes must be a non-negative integer, got {n_episodes}")
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+        n_episodes = validate.positive_int("n_episodes", n_episodes)
+        gamma = validate.discount("gamma", gamma)
+        validate.seed("seed", seed)
+        if max_steps is not None:
+            validate.positive_int("max_steps", max_steps)
         self.env, self.seed, self.max_steps, self.callback = env, seed, max_steps, callback
         self.Q = initial_table(discrete_spaces(env), initial_value, Q, "Q")
         self.returns, self.lengths = np.zeros(n_episodes), np.zeros(n_episodes, dtype=int)
@@ -156,6 +191,14 @@ class _Run:
         return ControlResult(self.Q, self.returns, self.lengths, self.terminated)
 
 
+def _schedules(**values):
+    """`alpha` (a step size) and `epsilon` (a probability) as schedules; a constant is
+    checked here, once per call (a schedule's values are checked where they are used)."""
+    checks = {"alpha": validate.step_size, "epsilon": validate.probability}
+    return [as_schedule(value if callable(value) else checks[name](name, value), name)
+            for name, value in values.items()]
+
+
 def q_learning(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1,
                seed: int = 0, Q=None, initial_value: float = 0.0,
                max_steps: int | None = None, callback=None) -> ControlResult:
@@ -172,7 +215,7 @@ def q_learning(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1,
     `callback(episode, Q)` is called after each episode. Returns a `ControlResult`.
     """
     run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
-    alpha, epsilon = as_schedule(alpha, "alpha"), as_schedule(epsilon, "epsilon")
+    alpha, epsilon = _schedules(alpha=alpha, epsilon=epsilon)
     Q, rng = run.Q, np.random.default_rng(seed)
     for episode in range(n_episodes):                   # Loop for each episode:
         step_size, eps = alpha(episode), epsilon(episode)
@@ -199,7 +242,7 @@ def sarsa(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1, seed
     Arguments and result as `q_learning`.
     """
     run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
-    alpha, epsilon = as_schedule(alpha, "alpha"), as_schedule(epsilon, "epsilon")
+    alpha, epsilon = _schedules(alpha=alpha, epsilon=epsilon)
     Q, rng = run.Q, np.random.default_rng(seed)
     for episode in range(n_episodes):                   # Loop for each episode:
         step_size, eps = alpha(episode), epsilon(episode)
@@ -230,7 +273,7 @@ def expected_sarsa(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=
     Arguments and result as `q_learning`.
     """
     run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
-    alpha, epsilon = as_schedule(alpha, "alpha"), as_schedule(epsilon, "epsilon")
+    alpha, epsilon = _schedules(alpha=alpha, epsilon=epsilon)
     Q, rng = run.Q, np.random.default_rng(seed)
     for episode in range(n_episodes):                   # Loop for each episode:
         step_size, eps = alpha(episode), epsilon(episode)
@@ -263,7 +306,7 @@ def mc_control(env, n_episodes: int, epsilon=0.1, gamma: float = 1.0, seed: int 
     """
     run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
     Q, N = run.Q, np.zeros(run.Q.shape)
-    epsilon, rng = as_schedule(epsilon, "epsilon"), np.random.default_rng(seed)
+    (epsilon,), rng = _schedules(epsilon=epsilon), np.random.default_rng(seed)
     for episode in range(n_episodes):                   # Loop forever (for each episode):
         eps = epsilon(episode)                          #   Generate an episode following pi
         trajectory = run_episode(env, lambda s, r: epsilon_greedy(Q[s], eps, r), rng,

@@ -8,6 +8,8 @@ from typing import Sequence
 
 import numpy as np
 
+from rlcourse import validate
+from rlcourse.tabular.control import _check_index
 from rlcourse.tabular.episodes import Episode, discounted_returns, initial_table
 
 __all__ = ["td0_update", "mc_errors", "td_errors", "mc_prediction", "td0_prediction",
@@ -21,6 +23,13 @@ def td0_update(V, state, reward, next_state, terminated, alpha, gamma) -> float:
 
     Updates `V` in place and returns the TD error delta = target - V(S).
     """
+    if type(alpha) is not float or not 0.0 < alpha <= 1.0:
+        validate.step_size("alpha", alpha)
+    if type(gamma) is not float or not 0.0 <= gamma <= 1.0:
+        validate.discount("gamma", gamma)
+    _check_index(V, "state", state, 0)
+    if not terminated:
+        _check_index(V, "next_state", next_state, 0)
     target = reward if terminated else reward + gamma * V[next_state]
     delta = target - V[state]
     V[state] += alpha * delta
@@ -68,6 +77,10 @@ def mc_prediction(episodes: Sequence[Episode], n_states: int, gamma: float = 1.0
     is V after k episodes (shape: episodes + 1, states). States never visited keep
     `initial_value` (or their entry of `V`).
     """
+    n_states = validate.positive_int("n_states", n_states)
+    gamma = validate.discount("gamma", gamma)
+    if alpha is not None:
+        alpha = validate.step_size("alpha", alpha)
     V = initial_table((n_states,), initial_value, V, "V")
     counts = np.zeros(n_states)
     values = [V.copy()] if history else None
@@ -101,6 +114,8 @@ def td0_prediction(episodes: Sequence[Episode], n_states: int, alpha: float,
 
     (`td0_update`). Returns V, or ``(V, values)`` with ``history=True`` as `mc_prediction`.
     """
+    n_states = validate.positive_int("n_states", n_states)
+    alpha, gamma = validate.step_size("alpha", alpha), validate.discount("gamma", gamma)
     V = initial_table((n_states,), initial_value, V, "V")
     values = [V.copy()] if history else None
     for episode in episodes:
@@ -141,8 +156,8 @@ def certainty_equivalence(episodes: Sequence[Episode], n_states: int,
     nowhere), and return that model's exact value, V = (I - gamma P)^-1 r. This is the
     value batch TD(0) converges to. States never left in the data get 0.
     """
-    if not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+    n_states = validate.positive_int("n_states", n_states)
+    gamma = validate.discount("gamma", gamma)
     S, R, S2, end, _ = _steps(episodes, gamma, with_returns=False)
     counts = np.bincount(S, minlength=n_states).astype(float)
     P = np.zeros((n_states, n_states))
@@ -166,6 +181,10 @@ def certainty_equivalence(episodes: Sequence[Episode], n_states: int,
 def _batch(increments, n_states, visits, alpha, initial_value, V, theta, max_sweeps, name):
     from rlcourse.dp import ConvergenceError
 
+    if alpha is not None:
+        alpha = validate.step_size("alpha", alpha)
+    theta = validate.positive("theta", theta)
+    max_sweeps = validate.positive_int("max_sweeps", max_sweeps)
     V = initial_table((n_states,), initial_value, V, "V")
     step = np.divide(1.0, visits, out=np.zeros(n_states), where=visits > 0) \
         if alpha is None else np.full(n_states, float(alpha))
@@ -190,6 +209,8 @@ def batch_mc_prediction(episodes: Sequence[Episode], n_states: int, gamma: float
     by 1 / (its number of visits), the fastest choice; any small enough alpha converges to
     the same V: the average of the returns observed after each state (every visit).
     """
+    n_states = validate.positive_int("n_states", n_states)
+    gamma = validate.discount("gamma", gamma)
     S, _, _, _, G = _steps(episodes, gamma)
     visits = np.bincount(S, minlength=n_states).astype(float)
     return_sums = np.bincount(S, weights=G, minlength=n_states)
@@ -212,6 +233,8 @@ def batch_td0_prediction(episodes: Sequence[Episode], n_states: int, gamma: floa
     state's sum by 1 / (its number of visits). The limit does not depend on alpha: it is the
     certainty-equivalence estimate (`certainty_equivalence`).
     """
+    n_states = validate.positive_int("n_states", n_states)
+    gamma = validate.discount("gamma", gamma)
     S, R, S2, end, _ = _steps(episodes, gamma, with_returns=False)
     visits = np.bincount(S, minlength=n_states).astype(float)
     reward_sums = np.bincount(S, weights=R, minlength=n_states)
