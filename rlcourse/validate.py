@@ -38,6 +38,11 @@ import numpy as np
 from rlcourse.errors import InvalidType, InvalidValue
 
 SEED_MAX = 2**32 - 1
+#: The integer types a hot loop may pass without calling `index` (``type(i) in INDEX_TYPES
+#: and 0 <= i < n``); any other value goes through `index`, which accepts every integer
+#: type and refuses the rest with its message.
+INDEX_TYPES = frozenset({int, np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16,
+                         np.uint32, np.uint64, np.intp})
 #: Folders of the running system's kernel and devices: never a place for course output.
 SYSTEM_FOLDERS = ("/proc", "/sys", "/dev")
 

@@ -245,11 +245,11 @@ def test_ucb1_agent_tries_each_arm_once_then_uses_the_bound():
 
 @pytest.mark.parametrize("make, match", [
     (lambda: EpsilonGreedy(epsilon=1.5), r"epsilon must be a number in \[0, 1\]"),
-    (lambda: EpsilonGreedy(alpha=0.0), "alpha must be in"),
-    (lambda: UCB(c=-1), "c must be >= 0"),
-    (lambda: GradientBandit(alpha=0), "alpha must be positive"),
-    (lambda: BernoulliThompson(prior_a=0), "prior_a > 0"),
-    (lambda: GaussianThompson(prior_std=0), "must be positive"),
+    (lambda: EpsilonGreedy(alpha=0.0), r"alpha must be a number in \(0, 1\]"),
+    (lambda: UCB(c=-1), r"c must be a number in \[0, inf\)"),
+    (lambda: GradientBandit(alpha=0), r"alpha must be a number in \(0, inf\)"),
+    (lambda: BernoulliThompson(prior_a=0), r"prior_a must be a number in \(0, inf\)"),
+    (lambda: GaussianThompson(prior_std=0), r"prior_std must be a number in \(0, inf\)"),
     (lambda: GaussianTestbed(k=0), "k must be an integer >= 1"),
     (lambda: BernoulliTestbed(runs=0), "runs must be an integer >= 1"),
     (lambda: simulate(UCB(), GaussianTestbed(runs=2), steps=0), "steps must be"),

@@ -67,9 +67,10 @@ class EpsilonGreedy(_Agent):
     def __init__(self, epsilon: float = 0.1, alpha: float | None = None,
                  initial: float = 0.0):
         self.epsilon = validate.probability("epsilon", epsilon)
-        if alpha is not None and not 0.0 < alpha <= 1.0:
-            raise ValueError(f"alpha must be in (0, 1] or None for sample averages, "
-                             f"got {alpha!r}")
+        if alpha is not None:
+            validate.step_size("alpha", alpha, fix="a step size lies in (0, 1], e.g. 0.1; "
+                               "or None for sample averages")
+        validate.finite("initial", initial)
         self.alpha, self.initial = alpha, float(initial)
 
     def reset(self, runs, k, rng):
@@ -103,8 +104,7 @@ class UCB(_Agent):
     _params = ("c",)
 
     def __init__(self, c: float = 2.0):
-        if not c >= 0:
-            raise ValueError(f"c must be >= 0 (the exploration weight), got {c!r}")
+        validate.number("c", c, low=0, fix="c is the exploration weight, >= 0, e.g. 2")
         self.c = float(c)
 
     def reset(self, runs, k, rng):
@@ -164,8 +164,7 @@ class GradientBandit(_Agent):
     _params = ("alpha", "baseline")
 
     def __init__(self, alpha: float = 0.1, baseline: bool = True):
-        if not alpha > 0:
-            raise ValueError(f"alpha must be positive, got {alpha!r}")
+        validate.positive("alpha", alpha, fix="the preferences' step size is > 0, e.g. 0.1")
         self.alpha, self.baseline = float(alpha), bool(baseline)
 
     def reset(self, runs, k, rng):
@@ -214,9 +213,8 @@ class BernoulliThompson(_Agent):
     _params = ("prior_a", "prior_b")
 
     def __init__(self, prior_a: float = 1.0, prior_b: float = 1.0):
-        if not (prior_a > 0 and prior_b > 0):
-            raise ValueError(f"the Beta prior needs prior_a > 0 and prior_b > 0, "
-                             f"got {prior_a!r}, {prior_b!r}")
+        for name, value in (("prior_a", prior_a), ("prior_b", prior_b)):
+            validate.positive(name, value, fix="a Beta prior's counts are > 0, e.g. 1")
         self.prior_a, self.prior_b = float(prior_a), float(prior_b)
 
     def reset(self, runs, k, rng):
@@ -251,9 +249,9 @@ class GaussianThompson(_Agent):
 
     def __init__(self, prior_mean: float = 0.0, prior_std: float = 1.0,
                  reward_std: float = 1.0):
-        if not (prior_std > 0 and reward_std > 0):
-            raise ValueError(f"prior_std and reward_std must be positive, got "
-                             f"{prior_std!r}, {reward_std!r}")
+        validate.finite("prior_mean", prior_mean)
+        for name, value in (("prior_std", prior_std), ("reward_std", reward_std)):
+            validate.positive(name, value, fix="a standard deviation is > 0, e.g. 1")
         self.prior_mean, self.prior_std = float(prior_mean), float(prior_std)
         self.reward_std = float(reward_std)
 

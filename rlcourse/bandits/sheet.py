@@ -16,10 +16,20 @@ import math
 import numpy as np
 
 from rlcourse import validate
+from rlcourse.errors import InvalidValue
 from rlcourse.policies import epsilon_greedy, greedy, ucb
 
 __all__ = ["MultiArmedBandit", "EpsilonGreedyAgent", "UCB1Agent", "ThompsonSamplingAgent",
            "play"]
+
+
+def _check_update(k, arm, reward):
+    """An agent's ``update(arm, reward)``: the arm one of its k, the reward a finite number
+    (two comparisons on the fast path)."""
+    if type(arm) not in validate.INDEX_TYPES or not 0 <= arm < k:
+        validate.index("arm", arm, k)
+    if type(reward) not in (int, float, bool, np.bool_) or not -math.inf < reward < math.inf:
+        validate.finite("reward", reward)
 
 
 class MultiArmedBandit:
@@ -31,6 +41,8 @@ class MultiArmedBandit:
         self.probs = self.rng.random(self.k)
 
     def pull(self, arm: int) -> int:
+        if type(arm) not in validate.INDEX_TYPES or not 0 <= arm < self.k:
+            validate.index("arm", arm, self.k)
         return int(self.rng.random() < self.probs[arm])
 
 
@@ -50,6 +62,7 @@ class EpsilonGreedyAgent:
         return epsilon_greedy(self.values, self.eps, self.rng)
 
     def update(self, arm: int, reward: float) -> None:
+        _check_update(self.k, arm, reward)
         self.counts[arm] += 1
         self.values[arm] += (reward - self.values[arm]) / self.counts[arm]   # eq. 2.3
 
@@ -76,6 +89,7 @@ class UCB1Agent:
         return greedy(ucb(self.values, self.counts, max(self.t, 1), c=math.sqrt(2)), self.rng)
 
     def update(self, arm: int, reward: float) -> None:
+        _check_update(self.k, arm, reward)
         self.counts[arm] += 1
         self.t += 1
         self.values[arm] += (reward - self.values[arm]) / self.counts[arm]
@@ -99,6 +113,7 @@ class ThompsonSamplingAgent:
         return greedy(self.rng.beta(self.alpha, self.beta), self.rng)
 
     def update(self, arm: int, reward: float) -> None:
+        _check_update(self.k, arm, reward)
         if reward not in (0, 1):
             raise ValueError(f"Beta-Bernoulli Thompson sampling needs rewards 0 or 1, "
                              f"got {reward!r}")
@@ -113,6 +128,10 @@ def play(agent, bandit, steps: int) -> np.ndarray:
     ``rewards = [agent.update(a := agent.select_arm(), r := bandit.pull(a)) or r ...]``.
     """
     rewards = np.zeros(validate.positive_int("steps", steps))
+    agent_k, bandit_k = getattr(agent, "k", None), getattr(bandit, "k", None)
+    if agent_k is not None and bandit_k is not None and agent_k != bandit_k:
+        raise InvalidValue(f"the agent has {agent_k} arms but the bandit has {bandit_k}: "
+                           f"make the agent with k={bandit_k}, the bandit's number of arms")
     for t in range(steps):
         arm = agent.select_arm()
         reward = bandit.pull(arm)

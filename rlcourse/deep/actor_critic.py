@@ -32,6 +32,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from torch import nn
 
+from rlcourse import validate
 from rlcourse.deep.common import SpacesOnly, encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.progress import progress
@@ -198,6 +199,11 @@ class OneStepActorCritic(ActorCriticAgent):
     def __init__(self, env, *, actor_lr: float = 1e-3, critic_lr: float = 5e-3,
                  gamma: float = 0.99, hidden_sizes=(64, 64), discount_actor: bool = False,
                  ent_coef: float = 0.0, seed: int = 0):
+        for name, value in (("actor_lr", actor_lr), ("critic_lr", critic_lr)):
+            validate.positive(name, value, fix="a learning rate is > 0, e.g. 1e-3")
+        validate.discount("gamma", gamma)
+        validate.number("ent_coef", ent_coef, low=0, fix="an entropy weight is >= 0, e.g. 0.01")
+        validate.seed("seed", seed)
         self.env = env = make_env(env)
         self.observation_space, self.action_space = env.observation_space, env.action_space
         self.hyperparameters = dict(actor_lr=actor_lr, critic_lr=critic_lr, gamma=gamma,
@@ -290,8 +296,14 @@ class A2C(ActorCriticAgent):
                  gamma: float = 0.99, ent_coef: float = 0.01, vf_coef: float = 0.5,
                  max_grad_norm: float = 0.5, hidden_sizes=(64, 64),
                  normalize_advantage: bool = False, seed: int = 0, env_kwargs=None):
-        if n_steps < 1:
-            raise ValueError(f"n_steps must be at least 1, got {n_steps}")
+        validate.positive_int("n_envs", n_envs)
+        validate.positive_int("n_steps", n_steps)
+        validate.positive("learning_rate", learning_rate, fix="a learning rate is > 0, e.g. 1e-3")
+        validate.discount("gamma", gamma)
+        validate.number("ent_coef", ent_coef, low=0, fix="an entropy weight is >= 0, e.g. 0.01")
+        validate.number("vf_coef", vf_coef, low=0, fix="the value loss's weight is >= 0, e.g. 0.5")
+        validate.positive("max_grad_norm", max_grad_norm)
+        validate.seed("seed", seed)
         if isinstance(env, str):
             env = make_vector_env(env, n_envs, seed, **(env_kwargs or {}))
         self.env = env

@@ -31,6 +31,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
+from rlcourse import validate
 from rlcourse.deep.common import encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.policies import linear_schedule
@@ -123,6 +124,23 @@ def epsilon_greedy(q_values, epsilon: float, rng):
     return actions
 
 
+#: How each of DQN's numeric hyperparameters is checked (before any work is done).
+_CHECKS = dict(learning_rate=validate.positive, gamma=validate.discount, tau=validate.step_size,
+               buffer_size=validate.positive_int, learning_starts=validate.nonnegative_int,
+               batch_size=validate.positive_int, train_freq=validate.positive_int,
+               gradient_steps=validate.positive_int,
+               target_update_interval=validate.positive_int,
+               exploration_fraction=validate.probability,
+               exploration_initial_eps=validate.probability,
+               exploration_final_eps=validate.probability, max_grad_norm=validate.positive,
+               seed=validate.seed)
+
+
+def _check_hyperparameters(**values):
+    for name, value in values.items():
+        _CHECKS[name](name, value)
+
+
 class DQN:
     """Deep Q-network agent for a discrete action space (Mnih et al. 2015).
 
@@ -164,19 +182,21 @@ class DQN:
                  exploration_final_eps: float = 0.04, max_grad_norm: float = 10.0,
                  hidden_sizes=(64, 64), double_q: bool = True, loss: str = "huber",
                  seed: int = 0, verbose: int = 0):
+        _check_hyperparameters(learning_rate=learning_rate, gamma=gamma, tau=tau,
+                               buffer_size=buffer_size, learning_starts=learning_starts,
+                               batch_size=batch_size, train_freq=train_freq,
+                               gradient_steps=gradient_steps,
+                               target_update_interval=target_update_interval,
+                               exploration_fraction=exploration_fraction,
+                               exploration_initial_eps=exploration_initial_eps,
+                               exploration_final_eps=exploration_final_eps,
+                               max_grad_norm=max_grad_norm, seed=seed)
         env = make_env(env)
         if not isinstance(env.action_space, spaces.Discrete):
             raise TypeError(f"DQN needs a Discrete action space, got {env.action_space}; "
                             "for continuous actions use an actor-critic method")
         if loss not in ("huber", "mse"):
             raise ValueError(f"loss must be 'huber' or 'mse', got {loss!r}")
-        if not 0.0 < tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {tau}")
-        for name, value in [("buffer_size", buffer_size), ("batch_size", batch_size),
-                            ("train_freq", train_freq), ("gradient_steps", gradient_steps),
-                            ("target_update_interval", target_update_interval)]:
-            if int(value) < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value}")
         self.env = env
         self.observation_space = env.observation_space
         self.action_space = env.action_space

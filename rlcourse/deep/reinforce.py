@@ -52,6 +52,7 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from rlcourse import validate
 from rlcourse.deep.common import encode, feature_size, is_single, make_env
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.errors import UsageError
@@ -201,13 +202,13 @@ class Config:
     def check(self):
         if self.returns not in RETURN_MODES:
             raise UsageError(f"returns must be one of {RETURN_MODES}, got {self.returns!r}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise UsageError(f"gamma must be in [0, 1], got {self.gamma}")
-        if self.lr <= 0 or self.baseline_lr <= 0:
-            raise UsageError(f"learning rates must be positive, got lr={self.lr}, "
-                             f"baseline_lr={self.baseline_lr}")
-        if self.batch_episodes < 1:
-            raise UsageError(f"batch_episodes must be at least 1, got {self.batch_episodes}")
+        validate.discount("gamma", self.gamma)
+        for name in ("lr", "baseline_lr"):
+            validate.positive(name, getattr(self, name), fix="a learning rate is > 0, e.g. 0.01")
+        validate.positive_int("batch_episodes", self.batch_episodes)
+        validate.finite("entropy_coef", self.entropy_coef)
+        if self.seed is not None:
+            validate.seed("seed", self.seed)
         if self.optimizer not in ("adam", "sgd"):
             raise UsageError(f"optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
         if self.activation not in ACTIVATIONS:

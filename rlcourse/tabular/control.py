@@ -33,17 +33,11 @@ __all__ = ["q_learning_update", "sarsa_update", "expected_sarsa_update", "greedy
 
 # --- one-step updates -------------------------------------------------------------------------
 
-#: The types of an index that pass `_check_index` at the cost of one set lookup (any other
-#: goes through `validate.index`, which accepts every integer type and refuses the rest).
-INDEX_TYPES = frozenset({int, np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16,
-                         np.uint32, np.uint64, np.intp})
-
-
 def _check_index(table, name, i, axis):
     """Refuse an index outside the table's `axis` (a negative one would count from the end).
     Cheap on the fast path: a plain int in range passes with two comparisons."""
     n = table.shape[axis]
-    if type(i) not in INDEX_TYPES or not 0 <= i < n:
+    if type(i) not in validate.INDEX_TYPES or not 0 <= i < n:
         validate.index(name, i, n)
 
 
