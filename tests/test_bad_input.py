@@ -402,10 +402,273 @@ LIBRARY_CASES += [
 ]
 
 
+
+# --- tabular learners and one-step updates, bandits, deep agents --------------------------
+
+class _CountingEnv:
+    """FrozenLake that counts its resets and steps: a refused call must take none."""
+
+    def __init__(self):
+        import gymnasium as gym
+
+        self.env = gym.make("FrozenLake-v1")
+        self.observation_space, self.action_space = self.env.observation_space, \
+            self.env.action_space
+        self.calls = 0
+
+    def reset(self, **kwargs):
+        self.calls += 1
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        self.calls += 1
+        return self.env.step(action)
+
+
+def _tabular(name, *args, **kwargs):
+    def call():
+        from rlcourse import tabular
+
+        return getattr(tabular, name)(*args, **kwargs)
+    return call
+
+
+def _learner(name, *args, **kwargs):
+    def call():
+        from rlcourse import tabular
+
+        return getattr(tabular, name)(_CountingEnv(), *args, **kwargs)
+    return call
+
+
+_Q, _V = np.zeros((16, 4)), np.zeros(16)
+_EPISODES = []  # prediction checks its arguments before looking at the episodes
+
+LIBRARY_CASES += [
+    ("q_learning alpha -1", _learner("q_learning", 20, alpha=-1), ValueError,
+     ["alpha", "-1", "(0, 1]"]),
+    ("q_learning alpha 1.5", _learner("q_learning", 20, alpha=1.5), ValueError,
+     ["alpha", "1.5", "(0, 1]"]),
+    ("q_learning alpha nan", _learner("q_learning", 20, alpha=NAN), ValueError,
+     ["alpha", "nan", "(0, 1]"]),
+    ("q_learning alpha '0.1'", _learner("q_learning", 20, alpha="0.1"), TypeError,
+     ["alpha", "'0.1'"]),
+    ("q_learning gamma 2", _learner("q_learning", 20, gamma=2), ValueError,
+     ["gamma", "2", "[0, 1]"]),
+    ("q_learning epsilon 1.5", _learner("q_learning", 20, epsilon=1.5), ValueError,
+     ["epsilon", "1.5", "[0, 1]"]),
+    ("q_learning n_episodes 0", _learner("q_learning", 0), ValueError,
+     ["n_episodes", "0", ">= 1"]),
+    ("q_learning n_episodes 2.5", _learner("q_learning", 2.5), TypeError,
+     ["n_episodes", "2.5"]),
+    ("q_learning seed -1", _learner("q_learning", 20, seed=-1), ValueError, ["seed", "-1"]),
+    ("q_learning max_steps 0", _learner("q_learning", 20, max_steps=0), ValueError,
+     ["max_steps", "0"]),
+    ("sarsa alpha 0", _learner("sarsa", 20, alpha=0), ValueError, ["alpha", "0", "(0, 1]"]),
+    ("sarsa gamma -0.1", _learner("sarsa", 20, gamma=-0.1), ValueError, ["gamma", "-0.1"]),
+    ("sarsa epsilon nan", _learner("sarsa", 20, epsilon=NAN), ValueError, ["epsilon", "nan"]),
+    ("expected_sarsa alpha inf", _learner("expected_sarsa", 20, alpha=INF), ValueError,
+     ["alpha", "inf"]),
+    ("expected_sarsa epsilon -1", _learner("expected_sarsa", 20, epsilon=-1), ValueError,
+     ["epsilon", "-1"]),
+    ("mc_control gamma 1.5", _learner("mc_control", 20, gamma=1.5), ValueError,
+     ["gamma", "1.5"]),
+    ("mc_control n_episodes -3", _learner("mc_control", -3), ValueError,
+     ["n_episodes", "-3"]),
+    ("mc_control epsilon 2", _learner("mc_control", 20, epsilon=2), ValueError,
+     ["epsilon", "2"]),
+    ("td0_prediction alpha -1", _tabular("td0_prediction", _EPISODES, 16, alpha=-1),
+     ValueError, ["alpha", "-1", "(0, 1]"]),
+    ("td0_prediction gamma 2", _tabular("td0_prediction", _EPISODES, 16, 0.1, gamma=2),
+     ValueError, ["gamma", "2"]),
+    ("td0_prediction n_states 0", _tabular("td0_prediction", _EPISODES, 0, 0.1), ValueError,
+     ["n_states", "0"]),
+    ("mc_prediction alpha nan", _tabular("mc_prediction", _EPISODES, 16, alpha=NAN),
+     ValueError, ["alpha", "nan"]),
+    ("mc_prediction gamma 2", _tabular("mc_prediction", _EPISODES, 16, gamma=2), ValueError,
+     ["gamma", "2"]),
+    ("batch_td0_prediction alpha 1.5",
+     _tabular("batch_td0_prediction", _EPISODES, 16, alpha=1.5), ValueError, ["alpha", "1.5"]),
+    ("batch_mc_prediction theta 0", _tabular("batch_mc_prediction", _EPISODES, 16, theta=0),
+     ValueError, ["theta", "0"]),
+    ("certainty_equivalence gamma nan",
+     _tabular("certainty_equivalence", _EPISODES, 16, gamma=NAN), ValueError, ["gamma", "nan"]),
+    ("q_learning_update gamma 2",
+     _tabular("q_learning_update", _Q, 0, 0, 1.0, 1, False, 0.1, 2), ValueError,
+     ["gamma", "2", "[0, 1]"]),
+    ("q_learning_update alpha nan",
+     _tabular("q_learning_update", _Q, 0, 0, 1.0, 1, False, NAN, 0.9), ValueError,
+     ["alpha", "nan", "(0, 1]"]),
+    ("q_learning_update action -1",
+     _tabular("q_learning_update", _Q, 0, -1, 1.0, 1, False, 0.1, 0.9), ValueError,
+     ["action", "-1", "0 .. 3", "negative"]),
+    ("q_learning_update action 4",
+     _tabular("q_learning_update", _Q, 0, 4, 1.0, 1, False, 0.1, 0.9), ValueError,
+     ["action", "4", "0 .. 3"]),
+    ("q_learning_update state -1",
+     _tabular("q_learning_update", _Q, -1, 0, 1.0, 1, False, 0.1, 0.9), ValueError,
+     ["state", "-1", "0 .. 15"]),
+    ("q_learning_update next_state 16",
+     _tabular("q_learning_update", _Q, 0, 0, 1.0, 16, False, 0.1, 0.9), ValueError,
+     ["next_state", "16", "0 .. 15"]),
+    ("q_learning_update state 1.0",
+     _tabular("q_learning_update", _Q, 1.0, 0, 1.0, 2, False, 0.1, 0.9), TypeError,
+     ["state", "1.0"]),
+    ("sarsa_update next_action -1",
+     _tabular("sarsa_update", _Q, 0, 0, 1.0, 1, -1, False, 0.1, 0.9), ValueError,
+     ["next_action", "-1"]),
+    ("sarsa_update alpha 0", _tabular("sarsa_update", _Q, 0, 0, 1.0, 1, 0, False, 0, 0.9),
+     ValueError, ["alpha", "0"]),
+    ("expected_sarsa_update epsilon 1.5",
+     _tabular("expected_sarsa_update", _Q, 0, 0, 1.0, 1, False, 0.1, 0.9, 1.5), ValueError,
+     ["epsilon", "1.5"]),
+    ("expected_sarsa_update gamma -1",
+     _tabular("expected_sarsa_update", _Q, 0, 0, 1.0, 1, False, 0.1, -1, 0.1), ValueError,
+     ["gamma", "-1"]),
+    ("td0_update state -1", _tabular("td0_update", _V, -1, 0.0, 1, False, 0.1, 0.9),
+     ValueError, ["state", "-1", "0 .. 15"]),
+    ("td0_update alpha 2", _tabular("td0_update", _V, 0, 0.0, 1, False, 2, 0.9), ValueError,
+     ["alpha", "2", "(0, 1]"]),
+]
+
+
+def _sheet(make):
+    def call():
+        from rlcourse.bandits import sheet
+
+        return make(sheet)
+    return call
+
+
+def _agents(make):
+    def call():
+        from rlcourse.bandits import agents
+
+        return make(agents)
+    return call
+
+
+LIBRARY_CASES += [
+    ("bandit pull(-1)", _sheet(lambda m: m.MultiArmedBandit(5, seed=0).pull(-1)), ValueError,
+     ["arm", "-1", "0 .. 4", "negative"]),
+    ("bandit pull(5)", _sheet(lambda m: m.MultiArmedBandit(5, seed=0).pull(5)), ValueError,
+     ["arm", "5", "0 .. 4"]),
+    ("bandit pull(1.5)", _sheet(lambda m: m.MultiArmedBandit(5, seed=0).pull(1.5)), TypeError,
+     ["arm", "1.5", "0 .. 4"]),
+    ("epsilon-greedy agent update(arm=-1)",
+     _sheet(lambda m: m.EpsilonGreedyAgent(3, 0.1, seed=0).update(-1, 1)), ValueError,
+     ["arm", "-1", "0 .. 2"]),
+    ("UCB1 agent update(arm=3)", _sheet(lambda m: m.UCB1Agent(3, seed=0).update(3, 1)),
+     ValueError, ["arm", "3", "0 .. 2"]),
+    ("Thompson agent update(arm=-1)",
+     _sheet(lambda m: m.ThompsonSamplingAgent(3, seed=0).update(-1, 1)), ValueError,
+     ["arm", "-1", "0 .. 2"]),
+    ("agent update(reward=nan)",
+     _sheet(lambda m: m.EpsilonGreedyAgent(3, 0.1, seed=0).update(0, NAN)), ValueError,
+     ["reward", "nan"]),
+    ("play 3-armed agent on a 5-armed bandit",
+     _sheet(lambda m: m.play(m.EpsilonGreedyAgent(3, 0.1, seed=0),
+                             m.MultiArmedBandit(5, seed=0), 10)), ValueError,
+     ["3 arms", "5", "k=5"]),
+    ("EpsilonGreedy alpha nan", _agents(lambda m: m.EpsilonGreedy(alpha=NAN)), ValueError,
+     ["alpha", "nan", "(0, 1]"]),
+    ("UCB c nan", _agents(lambda m: m.UCB(c=NAN)), ValueError, ["c", "nan"]),
+    ("GradientBandit alpha inf", _agents(lambda m: m.GradientBandit(alpha=INF)), ValueError,
+     ["alpha", "inf"]),
+    ("GaussianThompson reward_std nan", _agents(lambda m: m.GaussianThompson(reward_std=NAN)),
+     ValueError, ["reward_std", "nan"]),
+]
+
+
+def _deep(module, cls, env, **kwargs):
+    def call():
+        import importlib
+
+        pytest.importorskip("torch")
+        agent = getattr(importlib.import_module(f"rlcourse.deep.{module}"), cls)
+        return agent(_CountingEnv() if env is None else env, **kwargs)
+    return call
+
+
+LIBRARY_CASES += [
+    ("DQN gamma 2", _deep("dqn", "DQN", None, gamma=2), ValueError, ["gamma", "2", "[0, 1]"]),
+    ("DQN learning_rate 0", _deep("dqn", "DQN", None, learning_rate=0), ValueError,
+     ["learning_rate", "0"]),
+    ("DQN learning_rate nan", _deep("dqn", "DQN", None, learning_rate=NAN), ValueError,
+     ["learning_rate", "nan"]),
+    ("DQN batch_size 2.5", _deep("dqn", "DQN", None, batch_size=2.5), TypeError,
+     ["batch_size", "2.5"]),
+    ("DQN exploration_final_eps 1.5", _deep("dqn", "DQN", None, exploration_final_eps=1.5),
+     ValueError, ["exploration_final_eps", "1.5"]),
+    ("DQN seed -1", _deep("dqn", "DQN", None, seed=-1), ValueError, ["seed", "-1"]),
+    ("A2C gamma -1", _deep("actor_critic", "A2C", "CartPole-v1", gamma=-1), ValueError,
+     ["gamma", "-1", "[0, 1]"]),
+    ("A2C learning_rate -1e-3", _deep("actor_critic", "A2C", "CartPole-v1",
+                                      learning_rate=-1e-3), ValueError, ["learning_rate"]),
+    ("A2C learning_rate nan", _deep("actor_critic", "A2C", "CartPole-v1", learning_rate=NAN),
+     ValueError, ["learning_rate", "nan"]),
+    ("A2C n_steps 0", _deep("actor_critic", "A2C", "CartPole-v1", n_steps=0), ValueError,
+     ["n_steps", "0"]),
+    ("A2C n_envs 0", _deep("actor_critic", "A2C", "CartPole-v1", n_envs=0), ValueError,
+     ["n_envs", "0"]),
+    ("OneStepActorCritic gamma 2", _deep("actor_critic", "OneStepActorCritic", None, gamma=2),
+     ValueError, ["gamma", "2"]),
+    ("OneStepActorCritic actor_lr 0",
+     _deep("actor_critic", "OneStepActorCritic", None, actor_lr=0), ValueError,
+     ["actor_lr", "0"]),
+    ("OneStepActorCritic critic_lr nan",
+     _deep("actor_critic", "OneStepActorCritic", None, critic_lr=NAN), ValueError,
+     ["critic_lr", "nan"]),
+    ("REINFORCE gamma 2", _deep("reinforce", "REINFORCE", "CartPole-v1", gamma=2), ValueError,
+     ["gamma", "2", "[0, 1]"]),
+    ("REINFORCE lr nan", _deep("reinforce", "REINFORCE", "CartPole-v1", lr=NAN), ValueError,
+     ["lr", "nan"]),
+    ("REINFORCE baseline_lr 0", _deep("reinforce", "REINFORCE", "CartPole-v1", baseline_lr=0),
+     ValueError, ["baseline_lr", "0"]),
+    ("REINFORCE batch_episodes 1.5",
+     _deep("reinforce", "REINFORCE", "CartPole-v1", batch_episodes=1.5), TypeError,
+     ["batch_episodes", "1.5"]),
+]
+
 @pytest.mark.parametrize("call, kind, words", [case[1:] for case in LIBRARY_CASES],
                          ids=[case[0] for case in LIBRARY_CASES])
 def test_library_refuses(call, kind, words):
     refused(call, kind, *words)
+
+
+def test_refused_learners_take_no_step_and_updates_change_no_table():
+    """Checked before any work: the environment is never reset or stepped, Q keeps its
+    values, a refused pull draws no random number."""
+    from rlcourse import tabular
+    from rlcourse.bandits.sheet import MultiArmedBandit
+
+    env = _CountingEnv()
+    for kwargs in (dict(alpha=-1), dict(gamma=2), dict(epsilon=NAN)):
+        with pytest.raises(ValueError):
+            tabular.q_learning(env, 20, **kwargs)
+    assert env.calls == 0
+    Q = np.arange(64, dtype=float).reshape(16, 4)
+    for args in ((0, -1, 1.0, 1, False, 0.1, 0.9), (0, 0, 1.0, 1, False, 0.1, 2)):
+        with pytest.raises(ValueError):
+            tabular.q_learning_update(Q, *args)
+    assert np.array_equal(Q, np.arange(64, dtype=float).reshape(16, 4))
+    bandit, fresh = MultiArmedBandit(5, seed=0), MultiArmedBandit(5, seed=0)
+    with pytest.raises(ValueError):
+        bandit.pull(-1)
+    assert [bandit.pull(a) for a in range(5)] == [fresh.pull(a) for a in range(5)]
+
+
+def test_valid_updates_accept_numpy_and_python_numbers_alike():
+    from rlcourse import tabular
+
+    results = []
+    for cast in (int, np.int64, np.int32):
+        Q = np.zeros((16, 4))
+        results.append(tabular.q_learning_update(Q, cast(0), cast(1), 1.0, cast(2), False,
+                                                 np.float64(0.5), 1))
+        results.append(Q.copy())
+    assert results[0::2] == [1.0] * 3
+    assert all(np.array_equal(results[1], table) for table in results[1::2])
 
 
 def test_refused_steps_change_nothing():
