@@ -121,6 +121,14 @@ class ThompsonSamplingAgent:
         self.beta[arm] += 1 - reward
 
 
+def _check_arms(agent, bandit):
+    """Refuse an agent and a bandit with different numbers of arms (where both say)."""
+    agent_k, bandit_k = getattr(agent, "k", None), getattr(bandit, "k", None)
+    if agent_k is not None and bandit_k is not None and agent_k != bandit_k:
+        raise InvalidValue(f"the agent has {agent_k} arms but the bandit has {bandit_k}: "
+                           f"make the agent with k={bandit_k}, the bandit's number of arms")
+
+
 def play(agent, bandit, steps: int) -> np.ndarray:
     """Run one single-run agent on one bandit for `steps` pulls; return the rewards.
 
@@ -128,10 +136,7 @@ def play(agent, bandit, steps: int) -> np.ndarray:
     ``rewards = [agent.update(a := agent.select_arm(), r := bandit.pull(a)) or r ...]``.
     """
     rewards = np.zeros(validate.positive_int("steps", steps))
-    agent_k, bandit_k = getattr(agent, "k", None), getattr(bandit, "k", None)
-    if agent_k is not None and bandit_k is not None and agent_k != bandit_k:
-        raise InvalidValue(f"the agent has {agent_k} arms but the bandit has {bandit_k}: "
-                           f"make the agent with k={bandit_k}, the bandit's number of arms")
+    _check_arms(agent, bandit)
     for t in range(steps):
         arm = agent.select_arm()
         reward = bandit.pull(arm)
