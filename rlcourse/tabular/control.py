@@ -42,16 +42,23 @@ def _check_index(table, name, i, axis):
 
 
 def _check_step(Q, state, action, next_state, terminated, alpha, gamma):
-    """The checks of a one-step update, cheap enough to run on every step: a number in
-    range passes with a comparison (nan fails every comparison and reaches the message)."""
-    if type(alpha) is not float or not 0.0 < alpha <= 1.0:
-        validate.step_size("alpha", alpha)
-    if type(gamma) is not float or not 0.0 <= gamma <= 1.0:
-        validate.discount("gamma", gamma)
+    """The checks of a one-step update, cheap enough to run on every step: Python floats in
+    range and integer indices inside the table pass in one expression (nan fails every
+    comparison); anything else goes through `validate`, which converts or names the fault."""
+    n_states, n_actions = Q.shape
+    ints = validate.INDEX_TYPES
+    if type(alpha) is float and 0.0 < alpha <= 1.0 and type(gamma) is float \
+            and 0.0 <= gamma <= 1.0 and type(state) in ints and 0 <= state < n_states \
+            and type(action) in ints and 0 <= action < n_actions \
+            and (terminated or type(next_state) in ints and 0 <= next_state < n_states):
+        return
+    validate.step_size("alpha", alpha)
+    validate.discount("gamma", gamma)
     _check_index(Q, "state", state, 0)
     _check_index(Q, "action", action, 1)
     if not terminated:
         _check_index(Q, "next_state", next_state, 0)
+
 
 def q_learning_update(Q, state, action, reward, next_state, terminated, alpha, gamma) -> float:
     """One Q-learning step (S&B eq. 6.8, box "Q-learning (off-policy TD control)", 6.5).
