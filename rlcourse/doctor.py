@@ -118,6 +118,12 @@ def doctor(render: bool = True) -> Report:
                    + (", ..." if len(differ) > 4 else "") + "): the course works, some stored "
                    "outputs may differ in the last digits; python3 tools/setup.py installs "
                    "CI's versions")
+    jupytext_version = _installed("jupytext")
+    if jupytext_version != "missing":
+        report.add("no jupytext", False, f"jupytext {jupytext_version} is installed: with its "
+                   "JupyterLab extension, Run All in `rlcourse lab` runs nothing (seen with "
+                   "1.19.8: the course's notebooks are served read-only, and it breaks that)",
+                   "pip uninstall jupytext (keep it in another environment if you need it)")
     mujoco_version = _installed("mujoco")
     if mujoco_version != "missing":
         major_minor = tuple(int(part) for part in re.findall(r"\d+", mujoco_version)[:2])

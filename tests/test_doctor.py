@@ -46,3 +46,18 @@ def test_mujoco_gl_problem(value, problem, refused):
         assert all(name in message for name in ("egl", "osmesa", "glfw"))
     if sys.platform.startswith("linux"):
         assert headless.mujoco_refuses_import(value) == refused
+
+
+def test_jupytext_is_reported_because_it_stops_run_all_in_the_lab(monkeypatch):
+    from rlcourse import doctor as module
+
+    real = module._installed
+    if real("jupytext") == "missing":           # this machine: no such check at all
+        assert "no jupytext" not in {name for name, *_ in module.doctor(render=False).checks}
+    monkeypatch.setattr(module, "_installed",
+                        lambda name: "1.19.8" if name == "jupytext" else real(name))
+    report = module.doctor(render=False)
+    failed = [(name, detail, hint) for name, ok, detail, hint in report.checks if not ok]
+    assert not report.ok
+    assert any("jupytext 1.19.8" in detail and "uninstall jupytext" in hint
+               for _, detail, hint in failed), failed
