@@ -85,6 +85,7 @@ def lab(course, tmp_path):
         while not any("/lab/tree/" in line for line in lines):
             assert process.poll() is None and time.monotonic() < deadline, "".join(lines)
             time.sleep(0.2)
+        LAB_LOG[:] = [lines]                    # for the failure messages below
         yield next(line.strip() for line in lines if "/lab/tree/" in line)
     finally:
         process.send_signal(signal.SIGTERM)
@@ -93,6 +94,13 @@ def lab(course, tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(process.pid, signal.SIGKILL)
             raise
+
+
+LAB_LOG = []   # the running lab's output lines (the `lab` fixture fills it)
+
+
+def lab_log_tail(n=25):
+    return "".join(LAB_LOG[0][-n:]) if LAB_LOG else "(no lab output)"
 
 
 def wait_until_run(page, timeout_ms):
@@ -113,8 +121,38 @@ def wait_until_run(page, timeout_ms):
         prompts = page.evaluate("""() => [...document.querySelectorAll(
             '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')]
             .map(p => p.textContent.trim())""")
+        status = page.evaluate("""() => {
+            const context = window.jupyterapp.shell.currentWidget.sessionContext;
+            const kernel = context.session && context.session.kernel;
+            return [context.kernelDisplayStatus, kernel && kernel.connectionStatus,
+                    [...document.querySelectorAll('.jp-Dialog')].map(d => d.innerText)];
+        }""")
         raise AssertionError(f"cells not run after {timeout_ms / 1000:.0f} s; prompts: {prompts}; "
-                             f"errors: {page.evaluate(ERRORS)}") from None
+                             f"errors: {page.evaluate(ERRORS)}; kernel status, connection, "
+                             f"dialogs: {status}; the lab's last output:\n{lab_log_tail()}"
+                             ) from None
+
+
+KERNEL_READY = """() => {
+    const context = window.jupyterapp.shell.currentWidget.sessionContext;
+    const kernel = context.session && context.session.kernel;
+    return Boolean(kernel) && kernel.connectionStatus === 'connected'
+        && context.kernelDisplayStatus === 'idle';
+}"""
+
+
+def wait_for_kernel(page, seconds=180.0):
+    """Wait until the notebook's kernel is connected and idle. JupyterLab sometimes asks
+    "Select Kernel" while it is still starting one: answer as a student would, with the
+    preselected Python 3 (ipykernel)."""
+    deadline = time.monotonic() + seconds
+    while not page.evaluate(KERNEL_READY):
+        dialog = page.locator(".jp-Dialog", has_text="Select Kernel")
+        if dialog.count():
+            dialog.get_by_role("button", name="Select", exact=True).click()
+        assert time.monotonic() < deadline, (
+            f"no idle kernel after {seconds:.0f} s; the lab's last output:\n{lab_log_tail()}")
+        page.wait_for_timeout(250)
 
 
 def dismiss_dialogs(page, seconds=5.0):
@@ -154,8 +192,7 @@ def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, t
             tab = page.locator(".lm-TabBar-tab", has_text="00_start_here.ipynb")
             tab.wait_for()
             page.locator(".jp-NotebookPanel .jp-Notebook-cell").first.wait_for()
-            page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']",
-                                   state="attached")
+            wait_for_kernel(page)
 
             page.get_by_role("menuitem", name="Run", exact=True).click()
             page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
@@ -178,8 +215,7 @@ def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, t
             page.locator(".jp-DirListing-item", has_text="my-work").first.dblclick()
             page.locator(".jp-DirListing-item", has_text="01_bandits_exercise.ipynb").first.dblclick()
             page.locator(".lm-TabBar-tab", has_text="01_bandits_exercise.ipynb").wait_for()
-            page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']",
-                                   state="attached")
+            wait_for_kernel(page)
             cells = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-cell")
             blank = cells.filter(has_text="def epsilon_greedy").first
             blank.locator(".cm-content").click()
