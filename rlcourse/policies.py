@@ -13,7 +13,7 @@ come from the `numpy.random.Generator` passed in, so the same seed gives the sam
 How many numbers a call draws (a documented detail, fixed so that results repeat exactly):
 
 * `greedy` of one row draws one integer, and only when the row has a tie; of a batch, one
-  uniform per entry, and only when some row has a tie.
+  uniform per entry, and only when some row has a tie; with ``ties="first"``, nothing.
 * `epsilon_greedy` of one row draws one uniform, then either one integer (explore) or what
   `greedy` draws; of a batch, what `greedy` draws, then (when epsilon > 0) ``n`` uniforms
   and ``n`` integers.
@@ -50,7 +50,7 @@ def _row_max(values):
     return np.ascontiguousarray(values.T).max(axis=0)[:, None]
 
 
-def greedy(q_values, rng: np.random.Generator):
+def greedy(q_values, rng: np.random.Generator, ties: str = "random"):
     """``argmax_a Q(a)`` with ties broken uniformly at random (S&B section 2.2, eq. 2.2).
 
     S&B's boxes say "argmax_a Q(a) (breaking ties randomly)": `numpy.argmax` alone returns
@@ -62,8 +62,19 @@ def greedy(q_values, rng: np.random.Generator):
     maxima, which puts every maximum in [1, 2) and every other entry in [0, 1), so the
     argmax of the sum is a maximum chosen uniformly at random. Without a tie nothing is
     drawn.
+
+    ``ties="first"`` takes the first of tied maxima and never draws: what DQN does (Mnih et
+    al. 2015, and SB3), where a network's Q-values are rarely exactly equal but can be, and
+    a draw would change the rest of the run.
     """
+    if ties not in ("random", "first"):
+        raise ValueError(f"ties must be 'random' or 'first', got {ties!r}")
     values = np.asarray(q_values)
+    if values.ndim not in (1, 2):
+        raise ValueError(f"q_values must be one row (actions,) or a batch (n, actions), "
+                         f"got shape {values.shape}")
+    if ties == "first":
+        return int(values.argmax()) if values.ndim == 1 else values.argmax(axis=-1)
     if values.ndim == 1:
         row = values.astype(float).tolist()   # plain floats: fast for short rows
         best_value = max(row)
@@ -71,22 +82,19 @@ def greedy(q_values, rng: np.random.Generator):
             return row.index(best_value)
         best = [a for a, value in enumerate(row) if value == best_value]
         return best[int(rng.integers(len(best)))]
-    if values.ndim != 2:
-        raise ValueError(f"q_values must be one row (actions,) or a batch (n, actions), "
-                         f"got shape {values.shape}")
     is_max = values == _row_max(values)
     if np.count_nonzero(is_max) == values.shape[0]:  # one maximum per row
         return np.argmax(is_max, axis=-1)
     return np.argmax(rng.random(values.shape) + is_max, axis=-1)
 
 
-def epsilon_greedy(q_values, epsilon: float, rng: np.random.Generator):
+def epsilon_greedy(q_values, epsilon: float, rng: np.random.Generator, ties: str = "random"):
     """An epsilon-greedy action (S&B section 2.2; the bandit box of section 2.4).
 
     With probability `epsilon` an action uniformly at random among all actions (it may be
     the greedy one, so the greedy action has probability 1 - epsilon + epsilon / |A|),
-    otherwise `greedy` (ties at random). epsilon = 0 is greedy. One row or a batch, as
-    `greedy`.
+    otherwise `greedy` (ties at random, or the first of them with ``ties="first"``).
+    epsilon = 0 is greedy. One row or a batch, as `greedy`.
     """
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must lie in [0, 1], got {epsilon}")
@@ -95,8 +103,8 @@ def epsilon_greedy(q_values, epsilon: float, rng: np.random.Generator):
     if values.ndim == 1:
         if rng.random() < epsilon:
             return int(rng.integers(n_actions))
-        return greedy(values, rng)
-    actions = greedy(values, rng)
+        return greedy(values, rng, ties)
+    actions = greedy(values, rng, ties)
     if epsilon > 0:
         explore = rng.random(len(actions)) < epsilon
         random_actions = rng.integers(n_actions, size=len(actions))

@@ -8,7 +8,8 @@ from gymnasium import spaces
 
 import rlcourse.envs  # noqa: F401
 from rlcourse.deep.common import evaluate
-from rlcourse.deep.dqn import DQN, ReplayBuffer, dqn_targets, epsilon_greedy
+from rlcourse.deep.dqn import DQN, ReplayBuffer, dqn_targets
+from rlcourse.policies import epsilon_greedy
 from rlcourse.errors import UsageError
 
 
@@ -38,12 +39,15 @@ def test_replay_buffer_is_a_ring_and_samples_what_it_holds():
     assert np.array_equal(batch["terminated"], (batch["rewards"] == 4.0).astype(np.float32))
 
 
-def test_epsilon_greedy_takes_the_first_of_tied_maxima_and_explores_at_rate_epsilon():
+def test_dqns_epsilon_greedy_takes_the_first_of_tied_maxima_and_explores_at_rate_epsilon():
+    # what DQN calls: policies.epsilon_greedy(..., ties="first")
     rng, twin = np.random.default_rng(0), np.random.default_rng(0)
-    assert epsilon_greedy(np.array([1.0, 3.0, 3.0], dtype=np.float32), 0.0, rng) == 1
+    assert epsilon_greedy(np.array([1.0, 3.0, 3.0], dtype=np.float32), 0.0, rng,
+                          ties="first") == 1
     twin.random()                                   # one uniform for the epsilon test...
     assert rng.random() == twin.random()            # ...and nothing for the tie
-    actions = epsilon_greedy(np.tile([0.0, 2.0, 2.0], (4000, 1)), 0.3, np.random.default_rng(1))
+    actions = epsilon_greedy(np.tile([0.0, 2.0, 2.0], (4000, 1)), 0.3, np.random.default_rng(1),
+                             ties="first")
     counts = np.bincount(actions, minlength=3) / 4000
     assert counts == pytest.approx([0.1, 0.8, 0.1], abs=0.02)   # 1 - 0.3 + 0.3 / 3 greedy
 

@@ -118,3 +118,15 @@ def test_as_schedule_keeps_schedules_and_wraps_numbers():
 def test_the_module_documents_every_public_name():
     for name in policies.__all__:
         assert getattr(policies, name).__doc__, name
+
+
+def test_first_tie_rule_takes_the_first_maximum_and_draws_nothing():
+    # DQN's rule (Mnih et al., SB3): a random tie-break would draw and change the run
+    rng, twin = np.random.default_rng(3), np.random.default_rng(3)
+    assert greedy(np.array([1.0, 4.0, 4.0, 4.0]), rng, ties="first") == 1
+    batch = np.array([[2.0, 2.0], [0.0, 5.0], [7.0, 7.0]])
+    assert greedy(batch, rng, ties="first").tolist() == [0, 1, 0]
+    assert epsilon_greedy(batch, 0.0, rng, ties="first").tolist() == [0, 1, 0]
+    assert rng.random() == twin.random()                      # nothing was drawn
+    with pytest.raises(ValueError, match="ties must be 'random' or 'first'"):
+        greedy(batch, rng, ties="last")

@@ -34,7 +34,7 @@ from gymnasium import spaces
 from rlcourse import validate
 from rlcourse.deep.common import encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
-from rlcourse.policies import linear_schedule
+from rlcourse.policies import epsilon_greedy, linear_schedule
 from rlcourse.progress import progress
 
 
@@ -103,27 +103,6 @@ def dqn_targets(rewards, next_q_target, terminated, gamma, next_q_online=None):
     return rewards + gamma * (1.0 - terminated) * next_value
 
 
-def epsilon_greedy(q_values, epsilon: float, rng):
-    """With probability `epsilon` a uniformly random action, else ``argmax_a Q(s, a)``.
-
-    One row of Q-values gives an ``int``, a batch (rows) an array of actions. Unlike
-    `rlcourse.policies.epsilon_greedy`, which breaks ties at random as S&B's tables need,
-    the greedy action is the first of tied maxima, as in Mnih et al.'s and SB3's DQN: a
-    network's Q-values are rarely exactly equal, but they can be (seed 1 of the shipped
-    CartPole curves meets one such tie in 50,000 steps), and a random tie-break would draw
-    from the generator and change the rest of the run.
-    """
-    q = np.asarray(q_values)
-    if q.ndim == 1:
-        if rng.random() < epsilon:
-            return int(rng.integers(q.shape[-1]))
-        return int(q.argmax())
-    actions = q.argmax(axis=1)
-    explore = rng.random(len(actions)) < epsilon
-    actions[explore] = rng.integers(0, q.shape[-1], explore.sum())
-    return actions
-
-
 #: How each of DQN's numeric hyperparameters is checked (before any work is done).
 _CHECKS = dict(learning_rate=validate.positive, gamma=validate.discount, tau=validate.step_size,
                buffer_size=validate.positive_int, learning_starts=validate.nonnegative_int,
@@ -145,8 +124,11 @@ class DQN:
     """Deep Q-network agent for a discrete action space (Mnih et al. 2015).
 
     Algorithm (per environment step t):
-      1. a = random with probability epsilon(t), else argmax_a Q(s, a) (`epsilon_greedy`;
-         epsilon(t) is a `rlcourse.policies.linear_schedule` of the step)
+      1. a = random with probability epsilon(t), else argmax_a Q(s, a)
+         (`rlcourse.policies.epsilon_greedy` with ``ties="first"``, as Mnih et al. and SB3:
+         the first of tied maxima, no draw; seed 1 of the shipped CartPole curves meets an
+         exact tie in 50,000 steps, and a random tie-break would change the rest of its run);
+         epsilon(t) is a `rlcourse.policies.linear_schedule` of the step
       2. step the environment, store (s, a, r, s', terminated) in the replay buffer
       3. every `train_freq` steps after `learning_starts`: `gradient_steps` times, sample a
          batch, regress Q(s, a) on y = r + gamma (1 - terminated) max_a' Q_bar(s', a')
@@ -242,14 +224,14 @@ class DQN:
         """The action for `obs` (or actions for a batch) and ``None`` (SB3's signature).
 
         Deterministic: argmax_a Q(obs, a). Otherwise (the default, as in SB3)
-        `epsilon_greedy` with the current exploration rate.
+        epsilon-greedy with the current exploration rate (ties to the first maximum).
         """
         single = is_single(self.observation_space, obs)
         q = self.q_values(obs)
         if deterministic:          # draws nothing: evaluations leave training's generator alone
             actions = q.argmax(axis=1)
         else:
-            actions = epsilon_greedy(q, self.exploration_rate, self.rng)
+            actions = epsilon_greedy(q, self.exploration_rate, self.rng, ties="first")
         return (int(actions[0]) if single else actions), None
 
     # -- learning -----------------------------------------------------------------------
@@ -326,7 +308,7 @@ class DQN:
             self.exploration_rate = epsilon(step)
             with torch.no_grad():
                 q = self.q_net(torch.from_numpy(obs_features[None]))[0].numpy()
-            action = epsilon_greedy(q, self.exploration_rate, self.rng)
+            action = epsilon_greedy(q, self.exploration_rate, self.rng, ties="first")
             next_obs, reward, terminated, truncated, _ = env.step(action)
             next_features = encode(self.observation_space, next_obs)[0]
             # Only a real terminal state stops the bootstrap; a timeout does not.
