@@ -165,9 +165,9 @@ def test_moving_obstacles_first_evaluation_reproduces():
 
 # --- whole short runs (no prefix to take): exact ------------------------------------------
 
-# (the 8x8 tables and sarsa-schedules' runs reproduce too, but take 6-8 s of CPU each, over
-# 20 s on a loaded machine: the 4x4 tables stand for the command)
-@pytest.mark.parametrize("method, size", [("q_learning", "4x4"), ("sarsa", "4x4")])
+# (each 8x8 table and sarsa-schedules run takes 6-8 s of CPU: one of each kind is run)
+@pytest.mark.parametrize("method, size", [("q_learning", "4x4"), ("sarsa", "4x4"),
+                                          ("q_learning", "8x8"), ("sarsa", "8x8")])
 def test_bench_frozenlake_tables_reproduce_exactly_with_seed_0(method, size):
     import numpy as np
 
@@ -176,6 +176,21 @@ def test_bench_frozenlake_tables_reproduce_exactly_with_seed_0(method, size):
     tables = np.load(PACKAGE_DATA / "frozenlake" / "frozenlake_tables.npz")
     result, _ = frozenlake.train(method, size, seed=0)
     assert np.array_equal(result.Q, tables[f"{method}_{size}"])
+
+
+def test_sarsa_schedules_shipped_run_reproduces_exactly():
+    # one of the ten shipped runs (30,000 episodes of SARSA on FrozenLake 8x8, then 10,000
+    # evaluation episodes): the same success rate to the last digit
+    from rlcourse import tabular
+    from rlcourse.bench import frozenlake as lake
+    from rlcourse.train import sarsa_schedules
+
+    shipped = json.loads((PACKAGE_DATA / "frozenlake" / sarsa_schedules.FILE).read_text())
+    run = next(r for r in shipped["runs"] if r["schedule"] == "linear" and r["seed"] == 1)
+    result = sarsa_schedules.train("linear", 1)
+    evaluation = tabular.evaluate(lake.make(sarsa_schedules.SIZE), result.policy,
+                                  shipped["evaluation_episodes"], seed=2)
+    assert evaluation.success_rate == run["success"]
 
 
 @pytest.mark.parametrize("env", ["robot", "taxi"])
