@@ -89,3 +89,22 @@ def test_the_sidecar_of_a_new_run_records_this_checkout(tmp_path):
     assert entry["commit"] == commit
     assert not run.folder.exists()             # the default run folder goes once published
     assert Path(tmp_path / "r.json").read_text() == "{}"
+
+
+def test_a_run_records_the_code_it_started_with_and_a_change_during_it(tmp_path, monkeypatch):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    _runs.add_arguments(parser, "")
+    states = iter([("a" * 40, []), ("b" * 40, ["rlcourse/deep/dqn.py"])])
+    monkeypatch.setattr(_runs, "git_commit", lambda: next(states))
+    run = _runs.Run("demo", parser.parse_args(["--out", str(tmp_path)]), [0], ["r.json"])
+    run.publish({"r.json": "{}"})                # a commit landed while the run trained
+    entry = _runs.read_provenance(tmp_path / "r.json")["runs"][0]
+    assert entry["commit"] == "a" * 40 and entry["uncommitted_changes"] == []
+    assert entry["code_at_publish"] == {"commit": "b" * 40,
+                                        "uncommitted_changes": ["rlcourse/deep/dqn.py"]}
+    monkeypatch.setattr(_runs, "git_commit", lambda: ("c" * 40, []))
+    run = _runs.Run("demo", parser.parse_args(["--out", str(tmp_path)]), [0], ["r.json"])
+    run.publish({"r.json": "{}"})                # nothing changed: no second state
+    assert "code_at_publish" not in _runs.read_provenance(tmp_path / "r.json")["runs"][-1]

@@ -129,7 +129,10 @@ def train_one(seed: int, episodes: int = 1000, eval_every: int = EVAL_EVERY,
 
 def run(args):
     torch.set_num_threads(1)
+    from rlcourse.train._runs import git_commit, write_with_provenance
+
     started, wall, cpu = datetime.now(timezone.utc), time.perf_counter(), time.process_time()
+    code = git_commit()
     result, log = {}, {"config": {**BEST, "hidden_sizes": list(BEST["hidden_sizes"])},
                        "threshold": THRESHOLD, "eval_episodes": args.eval_episodes,
                        "eval_every": args.eval_every, "stop_when_solved": args.stop_when_solved,
@@ -143,13 +146,11 @@ def run(args):
                                   "train_returns": one.pop("train_returns"), **one}
         result[str(seed)] = one
     if args.save:     # atomically: a reader sees the old log or the whole new one
-        from rlcourse.train._runs import write_with_provenance
-
         command = shlex.join(["rlcourse", "bench", NAME, "--seeds", *map(str, args.seeds),
                               "--episodes", str(args.episodes), "--eval-every",
                               str(args.eval_every), "--eval-episodes", str(args.eval_episodes),
                               *(["--stop-when-solved"] if args.stop_when_solved else []),
                               "--save", args.save])
         write_with_provenance(Path(args.save), json.dumps(log, separators=(",", ":")), command,
-                              args.seeds, started, wall, cpu)
+                              args.seeds, started, wall, cpu, code)
     return result

@@ -126,14 +126,28 @@ def _temporary(path):
     return Path(name)
 
 
-def write_with_provenance(path, data, command, seeds, started, wall_start, cpu_start):
+def code_state(started_with):
+    """The provenance fields that say which code ran: ``commit`` and ``uncommitted_changes``
+    as `git_commit` gave them when the run started (`started_with`), and, if the checkout
+    has changed since (a long run that spans commits), ``code_at_publish`` with the state at
+    the end: modules imported after the start may come from either."""
+    commit, changed = started_with
+    fields = {"commit": commit, "uncommitted_changes": changed}
+    now = git_commit()
+    if now != tuple(started_with):
+        fields["code_at_publish"] = {"commit": now[0], "uncommitted_changes": now[1]}
+    return fields
+
+
+def write_with_provenance(path, data, command, seeds, started, wall_start, cpu_start,
+                          started_with):
     """Write `data` to `path` and its provenance sidecar (one run: `command`, `seeds`, the
     `started` datetime, the wall and CPU time since `wall_start` / `cpu_start`, taken with
-    `time.perf_counter` / `time.process_time`), each atomically. For the commands outside
-    this package that write a shipped file (``rlcourse bench reinforce-cartpole --save``)."""
+    `time.perf_counter` / `time.process_time`, and the code: `started_with` is what
+    `git_commit` returned at the start), each atomically. For the commands outside this
+    package that write a shipped file (``rlcourse bench reinforce-cartpole --save``)."""
     path = Path(path)
-    commit, changed = git_commit()
-    entry = {"command": command, "commit": commit, "uncommitted_changes": changed,
+    entry = {"command": command, **code_state(started_with),
              "packages": package_versions(), "seeds": [int(s) for s in seeds],
              "date": started.isoformat(timespec="seconds"),
              "wall_seconds": round(time.perf_counter() - wall_start, 2),
@@ -191,6 +205,7 @@ class Run:
         self.temporary_folder = args.run_dir is None
         self.started = datetime.now(timezone.utc)
         self.wall, self.cpu = time.perf_counter(), time.process_time()
+        self.code = git_commit()            # the code this run starts with
         print(f"run folder: {self.folder} (published to {self.out} only at the end)",
               file=sys.stderr, flush=True)
 
@@ -199,9 +214,8 @@ class Run:
         return self.folder / name
 
     def provenance(self, **extra):
-        commit, changed = git_commit()
-        return {"command": self.command, "commit": commit,
-                "uncommitted_changes": changed, "packages": package_versions(),
+        return {"command": self.command, **code_state(self.code),
+                "packages": package_versions(),
                 "seeds": self.seeds, "date": self.started.isoformat(timespec="seconds"),
                 "wall_seconds": round(time.perf_counter() - self.wall, 2),
                 "cpu_seconds": round(time.process_time() - self.cpu, 2), **extra}
