@@ -84,8 +84,8 @@ def test_the_policy_reads_encoded_observations():
 
 
 def test_bad_options_are_named():
-    with pytest.raises(UsageError, match="unknown REINFORCE option"):
-        REINFORCE("CartPole-v1", learning_rate=0.1)
+    with pytest.raises(UsageError, match="unknown REINFORCE option.*'learning_rate'"):
+        REINFORCE("CartPole-v1", alpha=0.1)
     with pytest.raises(UsageError, match="returns must be one of"):
         REINFORCE("CartPole-v1", returns="G")
     with pytest.raises(UsageError, match="Discrete action space"):
@@ -218,3 +218,46 @@ def test_the_stopping_rule_keeps_the_policy_that_solved_and_scores_it_on_held_ou
     kept_on = bench.train_one(0, episodes=40, eval_every=5, eval_episodes=2)
     assert kept_on["solved_episode"] == 5 and len(kept_on["curve"]) == 8   # trains on
     assert "stopped_episode" not in kept_on
+
+
+def test_hyperparameters_have_dqn_and_a2c_names_and_seed_0_by_default():
+    agent = REINFORCE("CartPole-v1", learning_rate=0.05, ent_coef=0.1)
+    assert agent.hyperparameters["learning_rate"] == 0.05
+    assert agent.hyperparameters["ent_coef"] == 0.1 and agent.seed == 0
+    assert agent.optimizer.param_groups[0]["lr"] == 0.05
+    default, zero = REINFORCE("CartPole-v1"), REINFORCE("CartPole-v1", seed=0)
+    default.learn(total_episodes=3, progress_bar=False)
+    zero.learn(total_episodes=3, progress_bar=False)
+    assert default.history == zero.history
+
+
+def test_the_old_names_still_work_with_a_warning_that_names_the_new_ones():
+    with pytest.warns(DeprecationWarning, match="lr= is now learning_rate="):
+        old = REINFORCE("CartPole-v1", lr=0.05, entropy_coef=0.1)
+    assert old.hyperparameters == REINFORCE("CartPole-v1", learning_rate=0.05,
+                                            ent_coef=0.1).hyperparameters
+
+
+def test_renamed_reads_a_recorded_config_with_todays_names():
+    from rlcourse.deep.reinforce import renamed
+
+    recorded = {"returns": "total", "lr": 0.01, "entropy_coef": 0.0, "seed": None}
+    assert renamed(recorded) == {"returns": "total", "learning_rate": 0.01, "ent_coef": 0.0,
+                                 "seed": 0}
+    assert list(renamed(recorded)) == ["returns", "learning_rate", "ent_coef", "seed"]
+    assert renamed({"learning_rate": 0.1}) == {"learning_rate": 0.1}
+
+
+def test_load_reads_a_checkpoint_saved_with_the_old_names(tmp_path):
+    from rlcourse.deep.nets import load_checkpoint, save_checkpoint
+
+    agent = REINFORCE("CartPole-v1", seed=1, learning_rate=0.02, ent_coef=0.05)
+    agent.learn(total_episodes=2, progress_bar=False)
+    state = load_checkpoint(agent.save(tmp_path / "new.pt"))
+    config = state["config"]
+    config["lr"], config["entropy_coef"] = config.pop("learning_rate"), config.pop("ent_coef")
+    config["seed"] = None                            # what an older default recorded
+    save_checkpoint(tmp_path / "old.pt", **state)
+    loaded = REINFORCE.load(tmp_path / "old.pt", env="CartPole-v1")
+    assert loaded.hyperparameters == {**agent.hyperparameters, "seed": 0}
+    assert loaded.history == agent.history

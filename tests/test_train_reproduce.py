@@ -60,7 +60,8 @@ def test_reinforce_frozenlake_first_blocks_reproduce():
             {(0.1, 0), (0.1, 1), (1.0, 0), (1.0, 1)}]
     assert len(runs) == 4
     for run in runs:          # `train_run`'s training, its first 100 of 500 episodes
-        agent = REINFORCE(lake.make_env(), lr=run["lr"], seed=run["seed"], **lake.SEED_ALGORITHM)
+        agent = REINFORCE(lake.make_env(), learning_rate=run["lr"], seed=run["seed"],
+                          **lake.SEED_ALGORITHM)
         agent.learn(total_episodes=2 * lake.BLOCK, progress_bar=False)
         returns = np.array([h["return"] for h in agent.history])
         blocks = returns.reshape(-1, lake.BLOCK).sum(axis=1).astype(int).tolist()
@@ -69,13 +70,16 @@ def test_reinforce_frozenlake_first_blocks_reproduce():
 
 def test_reinforce_cartpole_variants_first_episodes_reproduce():
     from rlcourse.bench.reinforce_cartpole import ENV_ID
-    from rlcourse.deep.reinforce import REINFORCE
+    from rlcourse.deep.reinforce import REINFORCE, renamed
     from rlcourse.train.reinforce_cartpole_variants import VARIANTS
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_variants.json").read_text())
     assert set(shipped["variants"]) == set(VARIANTS)
     for name, config in VARIANTS.items():
-        agent = REINFORCE(ENV_ID, seed=0, **config)
+        # the file records the options by their names before the rename (lr, entropy_coef)
+        recorded = renamed(shipped["variants"][name]["config"])
+        assert recorded == {**config, "hidden_sizes": list(config["hidden_sizes"])}, name
+        agent = REINFORCE(ENV_ID, seed=0, **recorded)
         agent.learn(total_episodes=10, progress_bar=False)          # two updates
         assert [h["return"] for h in agent.history] == \
             shipped["variants"][name]["returns"]["0"][:10], name
@@ -83,8 +87,12 @@ def test_reinforce_cartpole_variants_first_episodes_reproduce():
 
 def test_bench_reinforce_cartpole_first_evaluations_reproduce():
     from rlcourse.bench import reinforce_cartpole
+    from rlcourse.deep.reinforce import renamed
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_curves.json").read_text())
+    best = renamed({**reinforce_cartpole.BEST,
+                    "hidden_sizes": list(reinforce_cartpole.BEST["hidden_sizes"])})
+    assert renamed(shipped["config"]) == best       # the recorded config is today's
     for seed in ("0", "1"):
         curve = reinforce_cartpole.train_one(int(seed), episodes=20)["curve"]
         logged = shipped["runs"][seed]["curve"][:2]
@@ -94,9 +102,12 @@ def test_bench_reinforce_cartpole_first_evaluations_reproduce():
 
 
 def test_reinforce_soccer_first_evaluations_reproduce():
+    from rlcourse.deep.reinforce import renamed
     from rlcourse.train import reinforce_soccer
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "soccer.json").read_text())
+    agent = reinforce_soccer.AGENT
+    assert renamed(shipped["config"]) == {**agent, "hidden_sizes": list(agent["hidden_sizes"])}
     _, _, log = reinforce_soccer.train_independent(
         250, 0, shipped["eval_every"], shipped["eval_episodes"], against_random=True)
     assert log == shipped["vs_random"]["0"][:2]      # rates of 200 games: k / 200 exactly

@@ -6,11 +6,10 @@ The pieces, each readable on its own:
     episode_weights(rewards, ...)         what multiplies grad log pi(a_t|s_t): G_0 or G_t
     normalize(x)                          (x - mean) / std, safe for one-step batches
     reinforce_loss(log_probs, weights)    -sum_t log pi(a_t|s_t) * weight_t
-    CategoricalPolicy                     observation -> logits -> Categorical distribution
-    Episode                               one episode's observations, actions and rewards
     REINFORCE                             the agent: learn / predict / save / load (SB3 verbs)
 
-Observations become network inputs with `rlcourse.deep.common.encode`, and
+The policy pi(a|s, theta) is a `rlcourse.deep.policy_heads.CategoricalPolicy`, an episode an
+`rlcourse.deep.episodes.Episode` (both importable from here too);
 `rlcourse.deep.common.evaluate_policy` measures a trained agent.
 
 S&B's box (REINFORCE: Monte-Carlo Policy-Gradient Control (episodic) for pi_*)::
@@ -37,24 +36,31 @@ weight variants as options:
 * ``normalize=True``: standardise the weights of a batch to mean 0 and std 1.
 * ``baseline=True``: subtract a learned state value v(S_t, w) (a second network trained by
   mean squared error towards G_t), the box of section 13.4.
-* ``entropy_coef``: add ``entropy_coef * H(pi(.|S_t))`` to the objective, which keeps the
+* ``ent_coef``: add ``ent_coef * H(pi(.|S_t))`` to the objective, which keeps the
   policy from collapsing onto one action too early.
+
+The hyperparameters have DQN's and A2C's names (Stable-Baselines3's): ``learning_rate``,
+``ent_coef``, ``seed``. Configs recorded before the rename (the JSON files in
+``rlcourse/data/reinforce/``, checkpoints) say ``lr`` and ``entropy_coef``: `renamed` reads
+them with today's names.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import inspect
+import warnings
 from typing import Sequence
 
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium import spaces
 from torch import nn
 
 from rlcourse import validate
-from rlcourse.deep.common import encode, feature_size, is_single, make_env
+from rlcourse.deep.common import is_single, make_env
+from rlcourse.deep.episodes import Episode, run_episodes
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
+from rlcourse.deep.policy_heads import ACTIVATIONS, CategoricalPolicy
 from rlcourse.errors import UsageError
 from rlcourse.progress import progress
 
@@ -121,104 +127,25 @@ def reinforce_loss(log_probs: torch.Tensor, weights) -> torch.Tensor:
     return -(log_probs * weights.detach()).sum()
 
 
-# --- policy -----------------------------------------------------------------------------------
-
-class CategoricalPolicy(nn.Module):
-    """pi(a|s, theta): an MLP from the encoded observation (`rlcourse.deep.common.encode`:
-    one-hot for a Discrete space, as the student's conversation's ``torch.eye(n_states)[state]``) to one logit
-    per action.
-
-    With ``hidden_sizes=()`` it is a single linear layer followed by a softmax, which is
-    the student's conversation's ``PolicyNet`` for FrozenLake. Logits (not probabilities) are returned, and
-    log-probabilities are taken with ``log_softmax``, which is exact where
-    ``torch.log(torch.softmax(...))`` underflows to ``-inf``.
-    """
-
-    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space,
-                 hidden_sizes: Sequence[int] = (64,), activation=nn.Tanh):
-        super().__init__()
-        if not isinstance(action_space, spaces.Discrete):
-            raise UsageError(f"CategoricalPolicy needs a Discrete action space, got "
-                             f"{action_space}; REINFORCE here handles discrete actions only")
-        self.observation_space = observation_space
-        self.n_features = feature_size(observation_space)
-        self.n_actions = int(action_space.n)
-        self.action_start = int(action_space.start)
-        self.net = mlp([self.n_features, *hidden_sizes, self.n_actions], activation=activation)
-
-    def encode(self, observations) -> torch.Tensor:
-        """A batch of observations as the network's float32 inputs."""
-        return torch.from_numpy(encode(self.observation_space, observations))
-
-    def forward(self, observations) -> torch.Tensor:
-        """Logits, shape (batch, n_actions)."""
-        if not isinstance(observations, torch.Tensor) or observations.dtype != torch.float32 \
-                or observations.shape[-1] != self.n_features:
-            observations = self.encode(observations)
-        return self.net(observations)
-
-    def distribution(self, observations) -> torch.distributions.Categorical:
-        return torch.distributions.Categorical(logits=self(observations))
-
-    def probabilities(self, observations) -> torch.Tensor:
-        return torch.softmax(self(observations), dim=-1)
-
-
 # --- the agent --------------------------------------------------------------------------------
 
-@dataclass
-class Episode:
-    """One episode's observations o_0..o_{T-1}, actions a_0..a_{T-1} and rewards r_1..r_T."""
-
-    observations: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-
-    @property
-    def total_return(self) -> float:
-        return float(np.sum(self.rewards))
-
-    def __len__(self):
-        return len(self.actions)
+#: old name -> today's name of REINFORCE's hyperparameters (DQN's and A2C's names since
+#: issue 16); the shipped JSON files in rlcourse/data/reinforce/ record the old names
+RENAMED = {"lr": "learning_rate", "entropy_coef": "ent_coef"}
 
 
-@dataclass
-class Config:
-    """REINFORCE's hyperparameters (CleanRL style: every one explicit, with its meaning)."""
+def renamed(config: dict) -> dict:
+    """A recorded REINFORCE config (a shipped JSON file's ``"config"``, an older checkpoint)
+    with today's hyperparameter names, in the same order: ``lr`` -> ``learning_rate``,
+    ``entropy_coef`` -> ``ent_coef``; ``seed`` None (an older default) -> 0.
 
-    hidden_sizes: tuple = (64,)      # hidden layers of the policy (and of the baseline)
-    lr: float = 0.01                 # the policy optimizer's learning rate (alpha_theta)
-    gamma: float = 0.99              # discount inside the return G
-    returns: str = "reward_to_go"    # "total": G_0 for every step (the student's conversation); "reward_to_go": G_t
-    normalize: bool = False          # standardise the weights of each batch
-    baseline: bool = False           # subtract a learned v(S_t, w) (S&B 13.4)
-    baseline_lr: float = 0.01        # the value network's learning rate (alpha_w)
-    entropy_coef: float = 0.0        # weight of the entropy bonus
-    batch_episodes: int = 1          # episodes per gradient step
-    optimizer: str = "adam"          # "adam" or "sgd"
-    activation: str = "tanh"         # hidden activation: "tanh" or "relu"
-    seed: int | None = None          # seeds torch (init and sampling), numpy and the env
-
-    def check(self):
-        if self.returns not in RETURN_MODES:
-            raise UsageError(f"returns must be one of {RETURN_MODES}, got {self.returns!r}")
-        validate.discount("gamma", self.gamma)
-        for name in ("lr", "baseline_lr"):
-            validate.positive(name, getattr(self, name), fix="a learning rate is > 0, e.g. 0.01")
-        validate.positive_int("batch_episodes", self.batch_episodes)
-        validate.finite("entropy_coef", self.entropy_coef)
-        if self.seed is not None:
-            validate.seed("seed", self.seed)
-        if self.optimizer not in ("adam", "sgd"):
-            raise UsageError(f"optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
-        if self.activation not in ACTIVATIONS:
-            raise UsageError(f"activation must be one of {sorted(ACTIVATIONS)}, "
-                             f"got {self.activation!r}")
-        if self.entropy_coef < 0:
-            raise UsageError(f"entropy_coef must be >= 0, got {self.entropy_coef}")
-
-
-ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+    >>> renamed({"lr": 0.01, "gamma": 0.99, "entropy_coef": 0.0})
+    {'learning_rate': 0.01, 'gamma': 0.99, 'ent_coef': 0.0}
+    """
+    config = {RENAMED.get(key, key): value for key, value in config.items()}
+    if "seed" in config and config["seed"] is None:
+        config["seed"] = 0
+    return config
 
 
 def _make_envs(env, n):
@@ -230,6 +157,29 @@ def _make_envs(env, n):
     if isinstance(env, (list, tuple)):
         return list(env)
     return [make_env(env)]
+
+
+def _optimizer(name, parameters, learning_rate):
+    if name == "sgd":
+        return torch.optim.SGD(parameters, lr=learning_rate)
+    return torch.optim.Adam(parameters, lr=learning_rate)
+
+
+def _old_names(given: dict, learning_rate, ent_coef):
+    """`learning_rate` and `ent_coef` from a call that still spells them ``lr=`` and
+    ``entropy_coef=`` (with a DeprecationWarning naming the new name); any other unknown
+    keyword is refused."""
+    unknown = sorted(set(given) - set(RENAMED))
+    if unknown:
+        options = [name for name in inspect.signature(REINFORCE).parameters
+                   if name not in ("env", "old_names")]
+        raise UsageError(f"unknown REINFORCE option(s) {unknown}; the options are "
+                         f"{sorted(options)}")
+    for old, new in RENAMED.items():
+        if old in given:
+            warnings.warn(f"REINFORCE's {old}= is now {new}= (the name DQN and A2C use)",
+                          DeprecationWarning, stacklevel=3)
+    return given.get("lr", learning_rate), given.get("entropy_coef", ent_coef)
 
 
 class REINFORCE:
@@ -246,24 +196,46 @@ class REINFORCE:
     call per time step for all of them), an environment (episodes of a batch then run one
     after the other), a list of environments, or None for an agent that is fed episodes
     from outside (`act` and `update`, e.g. two teams of a two-player game); then give
-    `observation_space` and `action_space`. Keyword arguments are the fields of `Config`.
+    `observation_space` and `action_space`.
+
+    The hyperparameters are keyword arguments with defaults, as DQN's and A2C's: the weight
+    options of the module's docstring (``returns``, ``gamma``, ``normalize``, ``baseline``,
+    ``ent_coef``), ``learning_rate`` (S&B's alpha_theta), ``baseline_lr`` (alpha_w),
+    ``batch_episodes`` (episodes per gradient step), ``hidden_sizes`` (of the policy and of
+    the baseline), ``activation`` ("tanh" or "relu"), ``optimizer`` ("adam" or "sgd") and
+    ``seed`` (torch's initialisation and sampling, numpy, and the environments' first resets).
 
     After each gradient step, ``history`` holds one row per episode: ``episode``,
     ``timesteps`` (cumulative), ``return`` and ``length``; ``episodes_done`` and
     ``num_timesteps`` count the episodes and environment steps trained.
     """
 
-    def __init__(self, env=None, *, observation_space=None, action_space=None, **config):
-        unknown = set(config) - set(Config.__dataclass_fields__)
-        if unknown:
-            raise UsageError(f"unknown REINFORCE option(s) {sorted(unknown)}; the options are "
-                             f"{sorted(Config.__dataclass_fields__)}")
-        if "hidden_sizes" in config:
-            config["hidden_sizes"] = tuple(config["hidden_sizes"])
-        self.config = Config(**config)
-        self.config.check()
-        c = self.config
-        self.envs = _make_envs(env, c.batch_episodes)
+    def __init__(self, env=None, *, learning_rate: float = 0.01, gamma: float = 0.99,
+                 returns: str = "reward_to_go", normalize: bool = False, baseline: bool = False,
+                 baseline_lr: float = 0.01, ent_coef: float = 0.0, batch_episodes: int = 1,
+                 hidden_sizes: Sequence[int] = (64,), activation: str = "tanh",
+                 optimizer: str = "adam", seed: int = 0, observation_space=None,
+                 action_space=None, **old_names):
+        if old_names:      # until every caller says learning_rate= and ent_coef=
+            learning_rate, ent_coef = _old_names(old_names, learning_rate, ent_coef)
+        validate.choice("returns", returns, RETURN_MODES)
+        validate.discount("gamma", gamma)
+        validate.positive("learning_rate", learning_rate, fix="a learning rate is > 0, e.g. 0.01")
+        validate.positive("baseline_lr", baseline_lr, fix="a learning rate is > 0, e.g. 0.01")
+        validate.number("ent_coef", ent_coef, low=0, fix="an entropy weight is >= 0, e.g. 0.01")
+        validate.positive_int("batch_episodes", batch_episodes)
+        validate.choice("activation", activation, ACTIVATIONS)
+        validate.choice("optimizer", optimizer, ("adam", "sgd"))
+        validate.seed("seed", seed)
+        self.hyperparameters = dict(
+            learning_rate=learning_rate, gamma=gamma, returns=returns, normalize=normalize,
+            baseline=baseline, baseline_lr=baseline_lr, ent_coef=ent_coef,
+            batch_episodes=batch_episodes, hidden_sizes=tuple(hidden_sizes),
+            activation=activation, optimizer=optimizer, seed=seed)
+        self.learning_rate, self.gamma, self.returns = learning_rate, gamma, returns
+        self.normalize, self.ent_coef, self.seed = normalize, ent_coef, seed
+        self.batch_episodes = batch_episodes
+        self.envs = _make_envs(env, batch_episodes)
         if self.envs:
             observation_space = observation_space or self.envs[0].observation_space
             action_space = action_space or self.envs[0].action_space
@@ -271,27 +243,22 @@ class REINFORCE:
             raise UsageError("REINFORCE without an environment needs observation_space= and "
                              "action_space=")
         self.observation_space, self.action_space = observation_space, action_space
-        self.rng = seed_everything(c.seed) if c.seed is not None else np.random.default_rng()
+        self.rng = seed_everything(seed)
         self.generator = torch.Generator()
-        self.generator.manual_seed(c.seed if c.seed is not None else int(self.rng.integers(2**62)))
-        activation = ACTIVATIONS[c.activation]
-        self.policy = CategoricalPolicy(observation_space, action_space, c.hidden_sizes,
-                                        activation)
-        self.optimizer = self._optimizer(self.policy.parameters(), c.lr)
+        self.generator.manual_seed(seed)
+        self.policy = CategoricalPolicy(observation_space, action_space, hidden_sizes,
+                                        ACTIVATIONS[activation])
+        self.optimizer = _optimizer(optimizer, self.policy.parameters(), learning_rate)
         self.value = None
-        if c.baseline:
-            self.value = mlp([self.policy.n_features, *c.hidden_sizes, 1], activation=activation)
-            self.value_optimizer = self._optimizer(self.value.parameters(), c.baseline_lr)
+        if baseline:
+            self.value = mlp([self.policy.n_features, *hidden_sizes, 1],
+                             activation=ACTIVATIONS[activation])
+            self.value_optimizer = _optimizer(optimizer, self.value.parameters(), baseline_lr)
         self.episodes_done = 0
         self.num_timesteps = 0
         self.updates_done = 0
         self.history: list[dict] = []
         self._seeded_envs = False
-
-    def _optimizer(self, parameters, lr):
-        if self.config.optimizer == "sgd":
-            return torch.optim.SGD(parameters, lr=lr)
-        return torch.optim.Adam(parameters, lr=lr)
 
     # acting ----------------------------------------------------------------------------
 
@@ -328,30 +295,10 @@ class REINFORCE:
         return episodes
 
     def _run_side_by_side(self, envs) -> list[Episode]:
-        observations = []
-        for i, env in enumerate(envs):
-            seed = None
-            if not self._seeded_envs and self.config.seed is not None:
-                seed = self.config.seed + i
-                env.action_space.seed(seed)
-            observations.append(env.reset(seed=seed)[0])
+        """One episode per env; the first batch resets env i with seed + i (then unseeded)."""
+        seeds = None if self._seeded_envs else [self.seed + i for i in range(len(envs))]
         self._seeded_envs = True
-        traces = [([], [], []) for _ in envs]
-        active = list(range(len(envs)))
-        while active:
-            actions = self.act(np.stack([observations[i] for i in active]))
-            still = []
-            for i, action in zip(active, actions):
-                obs, reward, term, trunc, _ = envs[i].step(action.item())
-                traces[i][0].append(observations[i])
-                traces[i][1].append(action)
-                traces[i][2].append(reward)
-                observations[i] = obs
-                if not (term or trunc):
-                    still.append(i)
-            active = still
-        return [Episode(np.array(o), np.array(a), np.array(r, dtype=np.float64))
-                for o, a, r in traces]
+        return run_episodes(envs, self.act, seeds)
 
     # learning --------------------------------------------------------------------------
 
@@ -361,16 +308,15 @@ class REINFORCE:
         Returns ``(targets, weights)`` as float tensors over all steps of the batch, where
         ``weights = targets - v(s)`` with a baseline, then normalised if asked.
         """
-        c = self.config
         targets = torch.as_tensor(np.concatenate(
-            [episode_weights(e.rewards, c.gamma, c.returns) for e in episodes]),
+            [episode_weights(e.rewards, self.gamma, self.returns) for e in episodes]),
             dtype=torch.float32)
         weights = targets
         if self.value is not None:
             observations = np.concatenate([e.observations for e in episodes])
             with torch.no_grad():
                 weights = targets - self.value(self.policy.encode(observations)).squeeze(-1)
-        if c.normalize:
+        if self.normalize:
             weights = normalize(weights)
         return targets, weights
 
@@ -378,12 +324,11 @@ class REINFORCE:
         """One gradient step on a batch of episodes; returns the losses and mean entropy.
 
         The policy loss is `reinforce_loss` summed over each episode's steps and averaged
-        over the episodes of the batch, minus ``entropy_coef`` times the mean entropy.
+        over the episodes of the batch, minus ``ent_coef`` times the mean entropy.
         """
         episodes = [e for e in episodes if len(e)]
         if not episodes:
             raise UsageError("update() needs at least one episode with a step")
-        c = self.config
         observations = np.concatenate([e.observations for e in episodes])
         actions = torch.as_tensor(np.concatenate([e.actions for e in episodes])
                                   - self.policy.action_start, dtype=torch.long)
@@ -392,7 +337,7 @@ class REINFORCE:
         distribution = self.policy.distribution(encoded)
         log_probs = distribution.log_prob(actions)
         entropy = distribution.entropy().mean()
-        loss = reinforce_loss(log_probs, weights) / len(episodes) - c.entropy_coef * entropy
+        loss = reinforce_loss(log_probs, weights) / len(episodes) - self.ent_coef * entropy
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
@@ -432,7 +377,7 @@ class REINFORCE:
             if (total_episodes is not None and done_e >= total_episodes) or \
                     (total_timesteps is not None and done_s >= total_timesteps):
                 break
-            n = self.config.batch_episodes
+            n = self.batch_episodes
             if total_episodes is not None:
                 n = min(n, total_episodes - done_e)
             self.update(self.collect(n))
@@ -448,7 +393,7 @@ class REINFORCE:
 
     def save(self, path):
         """Save networks, optimizers (Adam's moments included), counters and history."""
-        state = {"kind": "rlcourse.REINFORCE", "config": asdict(self.config),
+        state = {"kind": "rlcourse.REINFORCE", "config": self.hyperparameters,
                  "observation_space": self.observation_space, "action_space": self.action_space,
                  "policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
                  "counters": {"episodes": self.episodes_done, "timesteps": self.num_timesteps,
@@ -465,12 +410,9 @@ class REINFORCE:
         state = load_checkpoint(path, required=("kind", "config", "policy", "optimizer"))
         if state["kind"] != "rlcourse.REINFORCE":
             raise UsageError(f"{path} holds a {state['kind']!r} checkpoint, not REINFORCE")
-        config = dict(state["config"])
-        config["seed"] = None  # do not reseed the world on load; the generator is restored
         agent = cls(env, observation_space=state["observation_space"],
-                    action_space=state["action_space"], **config)
-        agent.config.seed = state["config"]["seed"]
-        agent._seeded_envs = True
+                    action_space=state["action_space"], **renamed(state["config"]))
+        agent._seeded_envs = True          # the generator's state is restored below
         agent.policy.load_state_dict(state["policy"])
         agent.optimizer.load_state_dict(state["optimizer"])
         if agent.value is not None:
@@ -485,4 +427,4 @@ class REINFORCE:
 
 
 __all__ = ["returns_to_go", "episode_weights", "normalize", "reinforce_loss",
-           "CategoricalPolicy", "Episode", "Config", "REINFORCE", "RETURN_MODES"]
+           "CategoricalPolicy", "Episode", "REINFORCE", "RETURN_MODES", "RENAMED", "renamed"]

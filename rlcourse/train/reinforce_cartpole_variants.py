@@ -14,7 +14,7 @@ import torch
 
 from rlcourse import arguments
 from rlcourse.bench.reinforce_cartpole import BEST, ENV_ID
-from rlcourse.deep.reinforce import REINFORCE
+from rlcourse.deep.reinforce import REINFORCE, renamed
 from rlcourse.train import _runs
 from rlcourse.train._results import publish_json
 
@@ -22,12 +22,12 @@ NAME = "reinforce-cartpole-variants"
 FILE = "cartpole_variants.json"
 HELP = "CartPole-v1: REINFORCE with the total return, reward-to-go, a baseline, normalisation"
 
-VARIANTS = {
+VARIANTS = {name: renamed(config) for name, config in {    # today's option names
     "total return": {**BEST, "returns": "total", "baseline": False, "normalize": False},
     "reward-to-go": {**BEST, "baseline": False, "normalize": False},
     "reward-to-go + baseline": {**BEST, "normalize": False},
     "reward-to-go + baseline + normalisation": dict(BEST),
-}
+}.items()}
 
 
 def add_arguments(parser):

@@ -62,14 +62,15 @@ def greedy_walk(agent, env):
             return states, total > 0, truncated
 
 
-def train_run(lr, seed, episodes=500, **config):
-    """One run of REINFORCE on the non-slippery lake; the measurements listed above."""
+def train_run(learning_rate, seed, episodes=500, **config):
+    """One run of REINFORCE on the non-slippery lake; the measurements listed above (the
+    learning rate recorded as ``"lr"``, the key of the shipped file)."""
     env = make_env()
-    agent = REINFORCE(env, lr=lr, seed=seed, **{**SEED_ALGORITHM, **config})
+    agent = REINFORCE(env, learning_rate=learning_rate, seed=seed, **{**SEED_ALGORITHM, **config})
     agent.learn(total_episodes=episodes, progress_bar=False)
     states, reached, looped = greedy_walk(agent, make_env())
     returns = np.array([h["return"] for h in agent.history])
-    return {"lr": lr, "seed": seed, "greedy": int(reached),
+    return {"lr": learning_rate, "seed": seed, "greedy": int(reached),
             "greedy_loop_state": states[-1] if looped else None,
             "sampled": float(evaluate_policy(agent, make_env(), 100, deterministic=False,
                                              seed=1000).mean()),

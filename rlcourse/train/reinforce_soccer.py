@@ -36,7 +36,7 @@ HELP = "grid soccer: REINFORCE vs a random team, and two independent REINFORCE t
 
 #: hyperparameters of both teams' agents
 AGENT = dict(returns="reward_to_go", gamma=0.99, baseline=True, normalize=False,
-             hidden_sizes=(64,), lr=0.003, baseline_lr=0.003, entropy_coef=0.01,
+             hidden_sizes=(64,), learning_rate=0.003, baseline_lr=0.003, ent_coef=0.01,
              batch_episodes=10)
 
 
