@@ -137,3 +137,23 @@ def test_trajectories_last_T_steps_and_elite_means_reached_within_T():
     agent = EliteAgent(EliteConfig(), seed=0)
     assert agent.config.max_episode_steps == 200
     assert agent.observe([trajectory(-150.0, T=200), trajectory(-200.0, T=200)]) == 1
+
+
+def test_the_gaussian_reinforce_loss_is_reinforces_loss_per_sample():
+    """One estimator, one home: elite.reinforce_loss is `rlcourse.deep.reinforce`'s loss of
+    the Gaussian log-probabilities over the number of samples, value and gradient bit for
+    bit the ``-mean(log pi * R)`` of the report's section 2.2."""
+    from rlcourse.deep import reinforce
+
+    rng = np.random.default_rng(3)
+    for dtype in (torch.float32, torch.float64):
+        mean = torch.tensor(rng.standard_normal((300, 4)), dtype=dtype, requires_grad=True)
+        actions = torch.tensor(rng.standard_normal((300, 4)), dtype=dtype)
+        returns = torch.tensor(rng.standard_normal(300) * 50, dtype=dtype)
+        loss = reinforce_loss(mean, actions, returns, std=0.2)
+        grad, = torch.autograd.grad(loss, mean)
+        direct = -(gaussian_log_prob(actions, mean, 0.2) * returns).mean()
+        direct_grad, = torch.autograd.grad(direct, mean)
+        assert torch.equal(loss, direct) and torch.equal(grad, direct_grad)
+        log_probs = gaussian_log_prob(actions, mean, 0.2)
+        assert torch.equal(loss, reinforce.reinforce_loss(log_probs, returns) / 300)

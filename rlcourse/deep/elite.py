@@ -30,7 +30,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from rlcourse.deep import reinforce
 from rlcourse.deep.nets import mlp
+from rlcourse.deep.policy_heads import gaussian_log_prob
 from rlcourse.fetchslide import ACTION_SIZE, EPISODE_STEPS, INPUT_SIZE, flatten_obs
 
 
@@ -62,21 +64,16 @@ def make_policy(hidden=256, layers=3):
     return mlp([INPUT_SIZE] + [hidden] * layers + [ACTION_SIZE], output_activation=nn.Tanh)
 
 
-def gaussian_log_prob(actions, mean, std):
-    """``log N(actions; mean, std^2 I)`` summed over the action dimensions."""
-    var = std ** 2
-    k = actions.shape[-1]
-    return (-((actions - mean) ** 2).sum(-1) / (2 * var)
-            - 0.5 * k * math.log(2 * math.pi * var))
-
-
 def reinforce_loss(mean, actions, returns, std):
-    """The score-function estimator of section 2.2: ``-mean(log pi(a|s) * R)``.
+    """The score-function estimator of section 2.2: ``-mean(log pi(a|s) * R)``, for the
+    Gaussian policy ``N(mean, std^2 I)``: `rlcourse.deep.reinforce.reinforce_loss` of its
+    log-probabilities, divided by the number of samples.
 
     Its gradient is an unbiased estimate of ``-grad J(theta)`` with
     ``J = E[R(tau)]`` and ``grad J = E[sum_t grad log pi(a_t | s_t) R(tau)]``.
     """
-    return -(gaussian_log_prob(actions, mean, std) * returns).mean()
+    log_probs = gaussian_log_prob(actions, mean, std)
+    return reinforce.reinforce_loss(log_probs, returns) / log_probs.numel()
 
 
 def elite_loss(mean, actions, std=None):
