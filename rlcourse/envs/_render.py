@@ -1,10 +1,37 @@
-"""Pictures and text of the robot grid worlds (`robot.py`, `moving_obstacles.py`).
+"""Rendering shared by the course's environments: the render-mode contract of every one,
+and the pictures and text of the robot grid worlds (`robot.py`, `moving_obstacles.py`).
 
+    checked_render_mode(mode, metadata)   the constructor's check: None or a listed mode
+    without_render_mode(env)              render()'s guard: warns, as Gymnasium does, if None
     draw_grid(...)   the ``rgb_array`` render: an RGB picture, 32 pixels a cell
     text_grid(...)   the ``ansi`` render: one character a cell, the last action above
 """
 
+import gymnasium as gym
 import numpy as np
+
+
+def _modes(metadata) -> str:
+    return " or ".join(repr(mode) for mode in metadata["render_modes"])
+
+
+def checked_render_mode(render_mode, metadata):
+    """`render_mode` if it is None or one of ``metadata["render_modes"]``; otherwise a
+    ValueError that names the modes (the check of Gymnasium's toy-text constructors)."""
+    if render_mode is not None and render_mode not in metadata["render_modes"]:
+        raise ValueError(f"render_mode must be None or one of {metadata['render_modes']}, got "
+                         f"{render_mode!r}: use {_modes(metadata)}")
+    return render_mode
+
+
+def without_render_mode(env) -> bool:
+    """True when `env` was made without a render_mode: then ``render()`` warns, as
+    Gymnasium's toy-text environments do, and returns None."""
+    if env.render_mode is not None:
+        return False
+    gym.logger.warn("render() was called without a render_mode: make the environment with "
+                    f"render_mode={_modes(env.metadata)}")
+    return True
 
 COLOURS = {
     "floor": (236, 236, 228), "line": (190, 190, 180), "obstacle": (70, 70, 80),

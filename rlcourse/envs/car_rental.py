@@ -48,6 +48,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse import validate
+from rlcourse.envs._render import checked_render_mode, without_render_mode
 from rlcourse.errors import InvalidValue
 from rlcourse.mdp import TabularMDP
 
@@ -340,8 +341,7 @@ class JacksCarRentalEnv(gym.Env):
     def __init__(self, variant="exact", render_mode=None, problem: Problem = Problem()):
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {', '.join(VARIANTS)}; got {variant!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        checked_render_mode(render_mode, self.metadata)
         self.variant = variant
         self.render_mode = render_mode
         self.problem = problem
@@ -405,9 +405,7 @@ class JacksCarRentalEnv(gym.Env):
         return self.cars.copy(), reward, terminated, False, info
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() was called without a render_mode: make the environment "
-                            "with render_mode='ansi'")
+        if without_render_mode(self):
             return None
         text = f"cars at location 1: {self.cars[0]:2d}, at location 2: {self.cars[1]:2d}"
         if self._last is not None:

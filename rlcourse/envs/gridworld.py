@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse import validate
+from rlcourse.envs._render import checked_render_mode, without_render_mode
 from rlcourse.mdp import TabularMDP
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
@@ -137,9 +138,7 @@ class GridWorldEnv(gym.Env):
         if unknown:
             raise TypeError(f"GridWorldEnv got unknown settings {sorted(unknown)}")
         config.update(settings)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None, 'ansi' or 'rgb_array', got "
-                             f"{render_mode!r}")
+        checked_render_mode(render_mode, self.metadata)
         self.render_mode = render_mode
         self.preset = preset
 
@@ -270,9 +269,7 @@ class GridWorldEnv(gym.Env):
         return self.s, float(reward), bool(terminated), False, {"prob": float(p)}
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() was called without a render_mode: make the environment "
-                            "with render_mode='ansi' or 'rgb_array'")
+        if without_render_mode(self):
             return None
         if self.render_mode == "ansi":
             return self._render_text()

@@ -9,7 +9,7 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
-from rlcourse.envs._render import draw_grid, text_grid
+from rlcourse.envs._render import checked_render_mode, draw_grid, text_grid, without_render_mode
 from rlcourse.envs.robot import ACTION_NAMES, MOVES
 
 # An obstacle's possible moves: stay, up, down, left, right.
@@ -81,9 +81,7 @@ class MovingObstaclesEnv(gym.Env):
                              f"grid, got {n_obstacles}")
         if max_steps < 1:
             raise ValueError(f"max_steps must be at least 1, got {max_steps}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
-                             f"or None, got {render_mode!r}")
+        checked_render_mode(render_mode, self.metadata)
         self.size, self.n_obstacles = int(size), int(n_obstacles)
         self.max_steps, self.step_reward = int(max_steps), float(step_reward)
         self.render_mode = render_mode
@@ -152,9 +150,7 @@ class MovingObstaclesEnv(gym.Env):
         return self._observation(), reward, terminated, truncated, self._info()
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() was called without a render_mode: make the environment "
-                            "with render_mode='ansi' or 'rgb_array'")
+        if without_render_mode(self):
             return None
         if self.render_mode == "rgb_array":
             return draw_grid(self.size, self.size, goals=[self.goal], movers=self.obstacles,

@@ -9,6 +9,7 @@ seconds on a laptop CPU.
 import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
+from rlcourse.envs._render import checked_render_mode, without_render_mode
 
 
 class PointGoalEnv(gym.Env):
@@ -77,9 +78,7 @@ class PointGoalEnv(gym.Env):
             raise ValueError(f"max_speed must be in (0, 2], got {max_speed}")
         if not 0.0 < distance_threshold < 0.5:
             raise ValueError(f"distance_threshold must be in (0, 0.5), got {distance_threshold}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
-                             f"or None, got {render_mode!r}")
+        checked_render_mode(render_mode, self.metadata)
         self.max_speed = float(max_speed)
         self.distance_threshold = float(distance_threshold)
         self.render_mode = render_mode
@@ -139,9 +138,7 @@ class PointGoalEnv(gym.Env):
         return self._obs(), reward, False, False, self._info()
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() was called without a render_mode: make the environment "
-                            "with render_mode='ansi' or 'rgb_array'")
+        if without_render_mode(self):
             return None
         if self.render_mode == "ansi":
             size = 11

@@ -8,7 +8,7 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
-from rlcourse.envs._render import draw_grid, text_grid
+from rlcourse.envs._render import checked_render_mode, draw_grid, text_grid, without_render_mode
 
 # FrozenLake's numbering, as in rlcourse.envs.gridworld (the sheet's code uses 0 up, 1 down,
 # 2 left, 3 right).
@@ -117,9 +117,7 @@ class RobotCollectEnv(gym.Env):
             raise ValueError(f"desc needs between 1 and 10 objects 'O', found {(grid == 'O').sum()}")
         if max_steps < 1:
             raise ValueError(f"max_steps must be at least 1, got {max_steps}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
-                             f"or None, got {render_mode!r}")
+        checked_render_mode(render_mode, self.metadata)
         self.desc = grid
         self.nrow, self.ncol = grid.shape
         self.start = tuple(int(v) for v in np.argwhere(grid == "R")[0])
@@ -196,9 +194,7 @@ class RobotCollectEnv(gym.Env):
         return state, reward, terminated, truncated, self._info()
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() was called without a render_mode: make the environment "
-                            "with render_mode='ansi' or 'rgb_array'")
+        if without_render_mode(self):
             return None
         remaining = [p for i, p in enumerate(self.objects) if not self.collected & (1 << i)]
         if self.render_mode == "rgb_array":

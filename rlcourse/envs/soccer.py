@@ -6,6 +6,7 @@ import numpy as np
 from gymnasium import Env, spaces
 
 from rlcourse import validate
+from rlcourse.envs._render import checked_render_mode, without_render_mode
 
 STAY, UP, DOWN, LEFT, RIGHT, KICK = range(6)
 ACTION_NAMES = ("STAY", "UP", "DOWN", "LEFT", "RIGHT", "KICK")
@@ -116,9 +117,7 @@ class GridSoccerEnv(Env):
                              f"and {max_steps}")
         if not (opponent is None or opponent == "random" or callable(opponent)):
             raise ValueError(f"opponent must be None, 'random' or a callable, got {opponent!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, "
-                             f"got {render_mode!r}")
+        checked_render_mode(render_mode, self.metadata)
         self.width, self.height, self.goal_width = width, height, goal_width
         self.kick_distance, self.max_steps, self.opponent = kick_distance, max_steps, opponent
         self.render_mode = render_mode
@@ -255,7 +254,7 @@ class GridSoccerEnv(Env):
     # rendering --------------------------------------------------------------------------
 
     def render(self):
-        if self.render_mode is None:
+        if without_render_mode(self):
             return None
         if self.render_mode == "ansi":
             return self._render_text()
