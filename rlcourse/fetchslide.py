@@ -167,49 +167,22 @@ def save_file(path, **state):
 
 
 def load_file(path, required=()):
-    """Load a file of `save_file` with ``weights_only=True``: a file that would need to run
-    code to load (a crafted pickle) is refused with a `UsageError`, never executed.
+    """Load a file of `save_file` with ``weights_only=True`` (`rlcourse.deep.nets.load_checkpoint`):
+    a file that would need to run code to load (a crafted pickle) is refused with a
+    `UsageError`, never executed.
 
     Files written before this format (numpy arrays inside) load too: numpy's array
     reconstruction is the only extra type allowed.
     """
-    import torch
+    from rlcourse.deep.nets import load_checkpoint
 
-    from rlcourse.errors import UsageError
-
-    path = Path(path)
-    if path.is_dir():
-        raise UsageError(f"{path} is a folder, not a file: move it away or point at the "
-                         "file inside it")
-    if not path.is_file():
-        raise UsageError(f"no file at {path}")
     try:
         from numpy._core.multiarray import _reconstruct
     except ImportError:  # pragma: no cover - numpy 1
         from numpy.core.multiarray import _reconstruct
     allowed = [np.ndarray, np.dtype, _reconstruct]
     allowed += [type(np.dtype(t)) for t in ("float32", "float64", "int64", "int32", "bool")]
-    import warnings
-
-    try:
-        with torch.serialization.safe_globals(allowed), warnings.catch_warnings():
-            # a damaged file can look like pickle protocol 4; the error below names it
-            warnings.simplefilter("ignore", UserWarning)
-            state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:
-        text = str(error)
-        if "Unsupported global" in text or "GLOBAL" in text:
-            raise UsageError(f"{path} holds objects other than weights and numbers (loading "
-                             "it would run code it contains); refused. Only load files "
-                             "written by rlcourse, from a source you trust") from None
-        raise UsageError(f"cannot read {path} ({type(error).__name__}: {text[:200]}); it may "
-                         "be truncated or not an rlcourse file") from None
-    if not isinstance(state, dict):
-        raise UsageError(f"{path} is not an rlcourse file (it holds {type(state).__name__})")
-    missing = [key for key in required if key not in state]
-    if missing:
-        raise UsageError(f"{path} is not the right kind of file: it lacks {missing}")
-    return state
+    return load_checkpoint(path, required, allowed_globals=allowed, what="file")
 
 
 # --- trained policies -------------------------------------------------------------------------

@@ -57,6 +57,26 @@ def test_save_file_round_trips_numpy_as_tensors(tmp_path):
         load_file(tmp_path)
 
 
+def test_an_older_file_with_numpy_arrays_inside_loads_and_other_files_are_named(tmp_path):
+    """load_file is nets.load_checkpoint with numpy's array reconstruction allowed: the
+    format before save_file stored tensors held numpy arrays."""
+    from rlcourse.deep.nets import load_checkpoint
+
+    older = tmp_path / "older.pt"
+    torch.save({"kind": "rlcourse-fetchslide-policy", "mean": np.arange(3.0),
+                "counts": np.array([1, 2], dtype=np.int64)}, older)
+    back = load_file(older, required=("kind",))
+    np.testing.assert_array_equal(back["mean"], np.arange(3.0))
+    assert back["counts"].dtype == np.int64
+    with pytest.raises(UsageError, match="objects other than weights"):
+        load_checkpoint(older)                  # the deep agents' checkpoints allow no numpy
+    with pytest.raises(UsageError, match="no file at"):
+        load_file(tmp_path / "missing.pt")
+    with pytest.raises(UsageError, match="not an rlcourse file"):
+        torch.save([1, 2], tmp_path / "list.pt")
+        load_file(tmp_path / "list.pt")
+
+
 def test_the_shipped_policy_loads_weights_only():
     policy = load_policy("fetchslide")
     obs, _ = make_env().reset(seed=0)

@@ -151,21 +151,24 @@ def save_checkpoint(path, **state) -> Path:
     return path
 
 
-def load_checkpoint(path, required=()) -> dict:
+def load_checkpoint(path, required=(), allowed_globals=(), what="checkpoint") -> dict:
     """Load a checkpoint written by `save_checkpoint`; check it holds the `required` keys.
 
     It is read with ``weights_only=True``: a file that would need to run code to load (a
     crafted pickle, or a checkpoint of an rlcourse that pickled Gymnasium spaces) is refused
     with a `UsageError`, never executed. Other problems (missing, unreadable, not this kind
     of checkpoint) are `UsageError`s naming them too. Spaces come back as spaces.
+    `allowed_globals` are further types the file may hold (torch's ``safe_globals``; the
+    FetchSlide files allow numpy arrays), and `what` names the file in the messages.
     """
     path = Path(path)
     if path.is_dir():
-        raise UsageError(f"{path} is a folder, not a checkpoint: point at the file inside it")
+        raise UsageError(f"{path} is a folder, not a {what}: point at the file inside it")
     if not path.is_file():
-        raise UsageError(f"no checkpoint at {path}")
+        raise UsageError(f"no {what} at {path}")
     try:
-        with warnings.catch_warnings():
+        with torch.serialization.safe_globals(list(allowed_globals)), \
+                warnings.catch_warnings():
             # a damaged file can look like pickle protocol 4; the error below names it
             warnings.simplefilter("ignore", UserWarning)
             state = torch.load(path, map_location="cpu", weights_only=True)
@@ -178,14 +181,14 @@ def load_checkpoint(path, required=()) -> dict:
                        "rlcourse.deep.nets.save_checkpoint(path, **state)"
                        if "gymnasium.spaces" in text else "")
             raise UsageError(f"{path} holds objects other than weights and numbers (loading "
-                             "it would run code it contains); refused. Only load checkpoints "
-                             f"written by this rlcourse, from a source you trust{earlier}") \
-                from None
-        raise UsageError(f"cannot read checkpoint {path} ({type(error).__name__}: "
-                         f"{text[:200]}); it may be truncated or not a checkpoint") from None
+                             "it would run code it contains); refused. Only load "
+                             f"{what}s written by this rlcourse, from a source you "
+                             f"trust{earlier}") from None
+        raise UsageError(f"cannot read {what} {path} ({type(error).__name__}: "
+                         f"{text[:200]}); it may be truncated or not a {what}") from None
     if not isinstance(state, dict):
-        raise UsageError(f"{path} is not an rlcourse checkpoint (it holds {type(state).__name__})")
+        raise UsageError(f"{path} is not an rlcourse {what} (it holds {type(state).__name__})")
     missing = [key for key in required if key not in state]
     if missing:
-        raise UsageError(f"{path} is not the right kind of checkpoint: it lacks {missing}")
+        raise UsageError(f"{path} is not the right kind of {what}: it lacks {missing}")
     return _with_spaces(state)
