@@ -237,3 +237,34 @@ def test_cartpole_training_writes_dqn_diagnostics(tmp_path):
     assert [r["mean_return"] for r in curves] == [r["mean_return"] for r in rows]
     with pytest.raises(UsageError, match="no DQN diagnostics"):
         cartpole.load_diagnostics(tmp_path / "missing.csv")
+
+
+def test_bench_compare_sb3_names_the_missing_package_before_any_work(monkeypatch):
+    import argparse
+    import sys
+
+    from rlcourse.bench import dqn_cartpole
+
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)     # as if not installed
+    parser = argparse.ArgumentParser()
+    dqn_cartpole.add_arguments(parser)
+    trained = []
+    monkeypatch.setattr(dqn_cartpole._cartpole, "run_seeds", lambda *a: trained.append(a))
+    with pytest.raises(UsageError, match="pip install stable-baselines3"):
+        dqn_cartpole.run(parser.parse_args(["--compare-sb3", "--steps", "10"]))
+    assert trained == []
+
+
+def test_bench_gives_sb3_our_hyperparameters():
+    pytest.importorskip("stable_baselines3")
+    from rlcourse.bench import dqn_cartpole
+
+    ours = DQN("CartPole-v1", seed=3).hyperparameters
+    theirs = dqn_cartpole.sb3_dqn(ours)
+    for name in ("learning_rate", "buffer_size", "learning_starts", "batch_size", "gamma",
+                 "target_update_interval", "tau", "exploration_fraction",
+                 "exploration_initial_eps", "exploration_final_eps", "max_grad_norm",
+                 "gradient_steps"):
+        assert getattr(theirs, name) == ours[name], name
+    assert theirs.train_freq.frequency == ours["train_freq"] and theirs.seed == 3
+    assert theirs.policy_kwargs["net_arch"] == list(ours["hidden_sizes"])

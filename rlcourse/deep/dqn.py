@@ -201,7 +201,9 @@ class DQN:
         self.q_target = mlp(sizes)
         self.q_target.load_state_dict(self.q_net.state_dict())
         self.q_target.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=learning_rate)
+        # foreach: one call per operation over all tensors (the same numbers, less overhead)
+        self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=learning_rate,
+                                          foreach=True)
         self.replay = ReplayBuffer(buffer_size, self.obs_size, rng=self.rng)
         self.num_timesteps = 0       # environment steps taken in all calls to learn
         self.num_updates = 0         # gradient steps taken
@@ -262,7 +264,8 @@ class DQN:
                 loss = F.mse_loss(q, targets)
             self.optimizer.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.max_grad_norm,
+                                           foreach=True)
             self.optimizer.step()
             self.num_updates += 1
             total += loss.item()
