@@ -52,8 +52,8 @@ HELD_OUT_SEED = 50_000      # episodes no evaluation during training starts from
 
 #: the course's best configuration (unit 08 compares it with the simpler variants)
 BEST = dict(returns="reward_to_go", gamma=0.99, normalize=True, baseline=True,
-            hidden_sizes=(64,), activation="tanh", lr=0.01, baseline_lr=0.01,
-            batch_episodes=5, entropy_coef=0.0, optimizer="adam")
+            hidden_sizes=(64,), activation="tanh", learning_rate=0.01, baseline_lr=0.01,
+            batch_episodes=5, ent_coef=0.0, optimizer="adam")
 
 
 def add_arguments(parser):

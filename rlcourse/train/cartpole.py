@@ -94,7 +94,7 @@ def _model(algo, variant, seed, env_id="CartPole-v1"):
         return A2C(env_id, seed=seed)
     if algo == "one-step-ac":
         return OneStepActorCritic(gym.make(env_id), seed=seed)
-    return REINFORCE(env_id, baseline=True, seed=seed, batch_episodes=4, lr=0.003,
+    return REINFORCE(env_id, baseline=True, seed=seed, batch_episodes=4, learning_rate=0.003,
                      baseline_lr=0.01)
 
 
