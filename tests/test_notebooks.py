@@ -157,6 +157,40 @@ def test_every_lecture_section_that_shows_results_asserts_them(path):
         f"{unchecked}"
 
 
+EXERCISES = sorted((ROOT / "exercises").glob("**/*.ipynb"))
+CODE_LINE = re.compile(r"^(assert |import |from \w+ import |print\()")
+
+
+def markdown_code_lines(notebook) -> list:
+    """Lines of markdown cells, outside code fences, that read as Python statements: a
+    check written there is shown as text and never runs."""
+    found = []
+    for index, cell in enumerate(notebook.cells):
+        if cell.cell_type != "markdown":
+            continue
+        fenced = False
+        for line in cell.source.splitlines():
+            if line.lstrip().startswith("```"):
+                fenced = not fenced
+            elif not fenced and CODE_LINE.match(line):
+                found.append((index, line.strip()))
+    return found
+
+
+@pytest.mark.parametrize("path", LECTURES + SOLUTIONS + EXERCISES,
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_no_check_is_left_in_a_markdown_cell(path):
+    assert markdown_code_lines(nbformat.read(path, as_version=4)) == []
+
+
+def test_a_check_in_a_markdown_cell_is_found():
+    notebook = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_markdown_cell("The rate is low.\nassert rate < 0.05"),
+        nbformat.v4.new_markdown_cell("Run:\n```\nprint(rate)\n```\nprint is a function."),
+        nbformat.v4.new_code_cell("assert True")])
+    assert markdown_code_lines(notebook) == [(0, "assert rate < 0.05")]
+
+
 GOOD = ("fig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
         "ax.set(title='a line', xlabel='x (m)', ylabel='y (m)')")
 
