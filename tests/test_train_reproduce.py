@@ -128,8 +128,9 @@ def _cartpole_prefix(algo, variant, seed, evaluations, budget):
 
 
 @pytest.mark.parametrize("algo, variant, evaluations", [
-    ("dqn", "full", 2), ("dqn", "no-target", 1), ("a2c", "full", 1), ("reinforce", "full", 1),
-    ("one-step-ac", "full", 1)])
+    ("dqn", "full", 2), ("dqn", "no-target", 1), ("dqn", "no-target-small-lr", 1),
+    ("dqn", "no-replay", 1), ("dqn", "neither", 1), ("a2c", "full", 1),
+    ("reinforce", "full", 1), ("one-step-ac", "full", 1)])
 def test_cartpole_curves_first_evaluations_reproduce(algo, variant, evaluations):
     from rlcourse.train import cartpole
 
