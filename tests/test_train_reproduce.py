@@ -243,3 +243,34 @@ def test_reinforce_cartpole_stopping_rule_reproduces_a_shipped_seed():
     assert (again["solved_episode"], again["stopped_episode"]) == (
         logged["solved_episode"], logged["stopped_episode"])
     assert close([again["final_eval"]], [logged["final_eval"]])
+
+
+# --- the shipped policies: the command's checkpoint at its best evaluation ------------------
+
+def _assert_same_weights(got, shipped, path=""):
+    for key, value in shipped.items():
+        if isinstance(value, dict):
+            _assert_same_weights(got[key], value, f"{path}{key}.")
+        else:
+            torch.testing.assert_close(got[key], value, rtol=TORCH_REL, atol=1e-6,
+                                       msg=f"{path}{key}")
+
+
+@pytest.mark.parametrize("algo, weights", [("a2c", "policy"), ("dqn", "q_net")])
+def test_shipped_cartpole_policies_are_the_commands_best_checkpoints(algo, weights, tmp_path):
+    # `rlcourse train cartpole --algo ALGO --seeds 0 --save-policy` saves seed 0's model at
+    # its best evaluation; train up to that step and compare the checkpoints
+    from rlcourse.train import cartpole
+
+    shipped = torch.load(cartpole.DATA / f"{algo}.pt", weights_only=True)
+    logger = cartpole.CurveLogger(algo, "full", 0, 2_000, 20, save_to=tmp_path / "policy.pt")
+    model = cartpole._model(algo, "full", 0)
+
+    def until_the_shipped_step(model):
+        logger(model)
+        return model.num_timesteps < shipped["num_timesteps"]
+
+    cartpole._learn(model, algo, cartpole.DEFAULT_STEPS[algo], until_the_shipped_step)
+    saved = torch.load(tmp_path / "policy.pt", weights_only=True)
+    assert saved["num_timesteps"] == shipped["num_timesteps"]
+    _assert_same_weights(saved[weights], shipped[weights])
