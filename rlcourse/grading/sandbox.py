@@ -216,13 +216,18 @@ class StudentProcess:
             return _pids_of_uid(self.uid)
         return _descendants(self.process.pid)
 
+    def _ended(self):
+        """True once the process is gone for good (the watchdog then stops)."""
+        return self.process.poll() is not None
+
     def _watch(self):
+        """The watchdog: every 0.1 s, kill the student's processes once their memory (the
+        sum of their resident sizes) exceeds the limit."""
         limit = self.memory_mb * 2**20
         while not self._stop.wait(0.1):
-            if self.process.poll() is not None:
+            if self._ended():
                 return
-            total = sum(_rss(pid) for pid in self._pids())
-            if total > limit:
+            if sum(_rss(pid) for pid in self._pids()) > limit:
                 self.memory_exceeded = True
                 self.kill()
                 return
@@ -233,11 +238,7 @@ class StudentProcess:
             os.killpg(self.process.pid, signal.SIGKILL)
         except OSError:
             pass
-        for pid in pids:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except OSError:
-                pass
+        _sigkill(pids)
         if self.uid is not None:
             _kill_uid(self.uid)
 
@@ -251,22 +252,30 @@ class StudentProcess:
             return ""
 
     def close(self):
+        """Stop the watchdog and the socket, give the process a moment to end by itself,
+        kill what is left, and remove the logs."""
         self._stop.set()
         try:
             self.sock.close()
         except OSError:
             pass
+        self._let_end(2)
+        self.kill()
+        self._reap()
+        shutil.rmtree(self.logs, ignore_errors=True)
+
+    def _let_end(self, seconds):
         if self.process.poll() is None:
             try:
-                self.process.wait(timeout=2)
+                self.process.wait(timeout=seconds)
             except subprocess.TimeoutExpired:
                 pass
-        self.kill()
+
+    def _reap(self):
         try:
             self.process.wait(timeout=10)
         except subprocess.TimeoutExpired:
             pass
-        shutil.rmtree(self.logs, ignore_errors=True)
 
     def poll(self):
         return self.process.poll()
@@ -399,17 +408,24 @@ def _rss(pid):
         return 0
 
 
-def _kill_uid(uid):
-    for _ in range(3):
-        pids = _pids_of_uid(uid)
+def _sigkill(pids):
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def _kill_uid(uid, rounds=3, spare=None) -> bool:
+    """SIGKILL every process of `uid` but `spare`, again while some remain (a fork racing
+    the kills), at most `rounds` times; True when none is left."""
+    for _ in range(rounds):
+        pids = [p for p in _pids_of_uid(uid) if p != spare]
         if not pids:
-            return
-        for pid in pids:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except OSError:
-                pass
+            return True
+        _sigkill(pids)
         time.sleep(0.01)
+    return False
 
 
 # --- the zygote: one pre-started Python per parallel job -------------------------------------
@@ -458,16 +474,8 @@ class Zygote:
         """Kill every process of the job's uid except the zygote. When some keep coming
         back (a fork loop racing the kills), the whole sandbox goes: the kernel kills every
         process of its PID namespace, and the next notebook gets a new zygote."""
-        for _ in range(20):
-            pids = [p for p in _pids_of_uid(self.uid) if p != self.pid]
-            if not pids:
-                return True
-            for pid in pids:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except OSError:
-                    pass
-            time.sleep(0.01)
+        if _kill_uid(self.uid, rounds=20, spare=self.pid):
+            return True
         self.close()
         self.pid = None
         return False
@@ -542,16 +550,8 @@ class ForkedStudent(StudentProcess):
     def _pids(self):
         return [p for p in _pids_of_uid(self.uid) if p != self.zygote.pid]
 
-    def _watch(self):
-        limit = self.memory_mb * 2**20
-        while not self._stop.wait(0.1):
-            pids = self._pids()
-            if not pids:
-                continue
-            if sum(_rss(pid) for pid in pids) > limit:
-                self.memory_exceeded = True
-                self.kill()
-                return
+    def _ended(self):
+        return False          # the zygote's child: watched until close()
 
     def kill(self):
         self.zygote.clear()
@@ -564,19 +564,14 @@ class ForkedStudent(StudentProcess):
     def memory_exceeded(self, value):
         self._over = value
 
-    def close(self):
-        self._stop.set()
-        try:
-            self.sock.close()
-        except OSError:
-            pass
-        deadline = time.monotonic() + 2
+    def _let_end(self, seconds):
+        deadline = time.monotonic() + seconds
         while self._pids() and time.monotonic() < deadline:
             time.sleep(0.02)
-        self.kill()
+
+    def _reap(self):
         if self.cgroup is not None:
             self.cgroup.close()
-        shutil.rmtree(self.logs, ignore_errors=True)
 
     def status(self):
         return "the process ended" if not self._pids() else "still running"
