@@ -1,6 +1,7 @@
 """Helpers that several exercises' checks share: numbers and arrays in the student's terms,
-the stopping rule of sweeps (exercises 02 and 03) and the greedy CartPole evaluation that
-exercises 08 and 10 score a trained policy by."""
+the stopping rule of sweeps (exercises 02 and 03), what a training function returns (the
+pair "network, list" of exercises 08-11) and the greedy CartPole evaluation that exercises
+08 and 10 score a trained policy by."""
 
 import numpy as np
 
@@ -74,3 +75,30 @@ def greedy_cartpole_returns(policy, seeds):
             done = terminated or truncated
         out.append(total)
     return np.array(out)
+
+
+def returned_pair(result, what, function, first, second):
+    """`result` as the pair ``(first, second)`` that `function` should return."""
+    expect(isinstance(result, (tuple, list)) and len(result) == 2,
+           f"{what}: {function} should return the pair ({first}, {second}), got "
+           f"{type(result).__name__}")
+    return result
+
+
+def returned_network(result, what, function, first, second, network):
+    """`result` as the pair ``(first, second)`` whose first element is a torch network
+    (`network` says which, in the exercise's words)."""
+    import torch
+
+    net, values = returned_pair(result, what, function, first, second)
+    expect(isinstance(net, torch.nn.Module), f"{what}: the first thing returned should be "
+           f"{network}, got {type(net).__name__}")
+    return net, values
+
+
+def as_numbers(values):
+    """`values` as a 1-D float array, or None when they are not numbers."""
+    try:
+        return np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return None

@@ -240,17 +240,24 @@ def td_beats_mc_on_the_random_walk(predict):
     _check_ordering(predict, list(range(20)), 0.1, 0.02, (0.035, 0.08), (0.06, 0.11))
 
 
+def _check_one_step_time_limit(predict, method, episodes, alpha, seed):
+    """With a time limit of one step every episode is truncated after a reward of 0 and
+    every target is 0 + 0.5: V stays at 0.5."""
+    history = _history(predict, method, episodes, alpha, seed=seed,
+                       env=_walk(max_episode_steps=1))
+    expect_table(history[-1], np.full(7, 0.5), f"method {method!r}, alpha {alpha}, a time "
+                 "limit of one step (every episode truncated after one step, reward 0): V "
+                 f"after {episodes} episodes", "A truncated episode did not reach a terminal "
+                 "state: TD bootstraps from V(S') as usual, and MC completes each return with "
+                 "gamma^(T-t) V(S_T); here every target is 0 + 0.5, so nothing moves. "
+                 "Pass `terminated`, not `terminated or truncated`")
+
+
 @EXERCISE.check("04.predict", points=1)
 def truncation_is_not_termination(predict):
     """with a one-step time limit every episode is truncated and nothing changes"""
     for method in ("td", "mc"):
-        history = _history(predict, method, 20, 0.5, seed=0, env=_walk(max_episode_steps=1))
-        expect_table(history[-1], np.full(7, 0.5), f"method {method!r}, a time limit of one "
-                     "step (every episode truncated after one step, reward 0): V after 20 "
-                     "episodes", "A truncated episode did not reach a terminal state: TD "
-                     "bootstraps from V(S') as usual, and MC completes each return with "
-                     "gamma^(T-t) V(S_T); here every target is 0 + 0.5, so nothing moves. "
-                     "Pass `terminated`, not `terminated or truncated`")
+        _check_one_step_time_limit(predict, method, 20, 0.5, seed=0)
 
 
 @EXERCISE.check("04.predict", points=1)
@@ -275,8 +282,7 @@ def ordering_on_other_runs(predict):
         changed = np.flatnonzero(~np.isclose(history[1], history[0]))
         expect(len(changed) == 1, f"seed {seed}: the first TD(0) episode changed the states "
                f"{changed.tolist()}")
-    history = _history(predict, "mc", 30, 0.3, 7, env=_walk(max_episode_steps=1))
-    expect_table(history[-1], np.full(7, 0.5), "MC, one-step time limit, alpha 0.3")
+    _check_one_step_time_limit(predict, "mc", 30, 0.3, seed=7)
 
 
 # --- batch_predict: You are the predictor (S&B Example 6.4) --------------------------------------

@@ -10,8 +10,9 @@ greedy policy must last at least 195 steps on average over 10 test episodes.
 
 import numpy as np
 
-from rlcourse.grading.checks._common import greedy_cartpole_returns, rounded_number
-from rlcourse.grading.core import CheckFailed, Exercise, expect, expect_close
+from rlcourse.grading.checks._common import (as_numbers, greedy_cartpole_returns, returned_network,
+                                             rounded_number)
+from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("08_reinforce", "REINFORCE with a baseline on CartPole")
 
@@ -176,20 +177,12 @@ BALANCED = 195.0
 
 
 def _check_training(train_reinforce, seed, test_seeds, what):
-    import torch
-
-    result = train_reinforce(n_episodes=TRAIN_EPISODES, seed=seed)
-    expect(isinstance(result, (tuple, list)) and len(result) == 2,
-           f"{what}: train_reinforce should return the pair (policy, returns), got "
-           f"{type(result).__name__}")
-    policy, returns = result
-    expect(isinstance(policy, torch.nn.Module), f"{what}: the first thing returned should be "
-           f"the policy network (an mlp), got {type(policy).__name__}")
-    try:
-        returns = np.asarray(returns, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise CheckFailed(f"{what}: the second thing returned should be the list of training "
-                          "returns (numbers)") from None
+    policy, returns = returned_network(train_reinforce(n_episodes=TRAIN_EPISODES, seed=seed),
+                                       what, "train_reinforce", "policy", "returns",
+                                       "the policy network (an mlp)")
+    returns = as_numbers(returns)
+    expect(returns is not None, f"{what}: the second thing returned should be the list of "
+           "training returns (numbers)")
     expect(len(returns) == TRAIN_EPISODES,
            f"{what}: with n_episodes={TRAIN_EPISODES} you returned {len(returns)} training "
            f"returns; give one per episode, {TRAIN_EPISODES} in all")

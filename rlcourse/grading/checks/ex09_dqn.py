@@ -13,7 +13,7 @@ termination), and q_net must act optimally with max_a Q within 0.5 of v*.
 
 import numpy as np
 
-from rlcourse.grading.checks._common import rounded_number
+from rlcourse.grading.checks._common import returned_network, returned_pair, rounded_number
 from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("09_dqn", "DQN: targets, replay, the loss and the training loop")
@@ -326,13 +326,8 @@ def _run(train_dqn, seed):
 def _check_training(train_dqn, seed, what):
     import torch
 
-    result = _run(train_dqn, seed)
-    expect(isinstance(result, (tuple, list)) and len(result) == 2,
-           f"{what}: train_dqn should return the pair (q_net, buffer), got "
-           f"{type(result).__name__}")
-    q_net, buffer = result
-    expect(isinstance(q_net, torch.nn.Module), f"{what}: the first thing returned should be "
-           f"q_net (an mlp), got {type(q_net).__name__}")
+    q_net, buffer = returned_network(_run(train_dqn, seed), what, "train_dqn", "q_net",
+                                     "buffer", "q_net (an mlp)")
     _check_buffer(buffer, what)
     with torch.no_grad():
         q = np.asarray(q_net(torch.eye(16)).detach(), dtype=float)
@@ -357,11 +352,8 @@ def _check_training(train_dqn, seed, what):
 @EXERCISE.check("09.train_dqn", points=1)
 def stores_what_the_gridworld_did(train_dqn):
     """seed 0: every stored transition is the gridworld's, terminated only at a corner"""
-    result = _run(train_dqn, 0)
-    expect(isinstance(result, (tuple, list)) and len(result) == 2,
-           f"seed 0: train_dqn should return the pair (q_net, buffer), got "
-           f"{type(result).__name__}")
-    _check_buffer(result[1], "seed 0")
+    _, buffer = returned_pair(_run(train_dqn, 0), "seed 0", "train_dqn", "q_net", "buffer")
+    _check_buffer(buffer, "seed 0")
 
 
 @EXERCISE.check("09.train_dqn", points=3)

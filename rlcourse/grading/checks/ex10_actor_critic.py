@@ -13,7 +13,7 @@ policy must last at least 100 steps on average over 10 test episodes.
 import numpy as np
 import torch
 
-from rlcourse.grading.checks._common import greedy_cartpole_returns
+from rlcourse.grading.checks._common import as_numbers, greedy_cartpole_returns, returned_network
 from rlcourse.grading.core import Exercise, expect, expect_close
 
 EXERCISE = Exercise("10_actor_critic", "Advantage actor-critic on CartPole")
@@ -168,17 +168,10 @@ LEARNED = 100.0
 
 
 def _check_training(train_a2c, seed, test_seeds, what):
-    result = train_a2c(total_steps=TRAIN_STEPS, seed=seed)
-    expect(isinstance(result, (tuple, list)) and len(result) == 2,
-           f"{what}: train_a2c should return the pair (actor, returns), got "
-           f"{type(result).__name__}")
-    actor, returns = result
-    expect(isinstance(actor, torch.nn.Module), f"{what}: the first thing returned should be "
-           f"the actor network (an mlp), got {type(actor).__name__}")
-    try:
-        returns = np.asarray(returns, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        returns = None
+    actor, returns = returned_network(train_a2c(total_steps=TRAIN_STEPS, seed=seed), what,
+                                      "train_a2c", "actor", "returns",
+                                      "the actor network (an mlp)")
+    returns = as_numbers(returns)
     expect(returns is not None and len(returns) > 0,
            f"{what}: the second thing returned should be the list of the returns of the "
            "episodes that finished during training")

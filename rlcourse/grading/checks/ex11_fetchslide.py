@@ -20,6 +20,7 @@ The student writes
 import numpy as np
 
 from rlcourse.grading.core import Exercise, expect, expect_close
+from rlcourse.grading.checks._common import as_numbers, returned_network
 
 EXERCISE = Exercise("11_fetchslide", "Hindsight relabelling, the DDPG losses, DDPG+HER")
 EXERCISE.library_equivalents("11.her_future", "rlcourse.deep.her.relabel_future",
@@ -258,19 +259,11 @@ def _success_rate(actor, seeds):
 
 
 def _check_training(train_her, seed, test_seeds, what):
-    torch = _torch()
-    result = train_her(n_episodes=TRAIN_EPISODES, seed=seed)
-    expect(isinstance(result, (tuple, list)) and len(result) == 2,
-           f"{what}: train_her should return the pair (actor, successes), got "
-           f"{type(result).__name__}")
-    actor, successes = result
-    expect(isinstance(actor, torch.nn.Module), f"{what}: the first thing returned should be "
-           f"the actor network (an mlp), got {type(actor).__name__}")
-    try:
-        successes = np.asarray(successes, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        successes = np.zeros(0)
-    expect(len(successes) == TRAIN_EPISODES and np.all((successes == 0) | (successes == 1)),
+    actor, successes = returned_network(train_her(n_episodes=TRAIN_EPISODES, seed=seed), what,
+                                        "train_her", "actor", "successes",
+                                        "the actor network (an mlp)")
+    successes = as_numbers(successes)
+    expect(successes is not None and len(successes) == TRAIN_EPISODES and np.all((successes == 0) | (successes == 1)),
            f"{what}: the second thing returned should be the {TRAIN_EPISODES} training "
            "episodes' final info['is_success'] (each 0.0 or 1.0)")
     rate = _success_rate(actor, test_seeds)
