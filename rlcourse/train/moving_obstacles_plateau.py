@@ -36,10 +36,11 @@ from rlcourse import arguments
 from rlcourse import moving_obstacles_dp as dp
 from rlcourse.train import _runs
 from rlcourse.train.moving_obstacles import DATA, ENV_ID, evaluate_outcomes
-from rlcourse.errors import UsageError
+from rlcourse.errors import InvalidValue, UsageError
 
 NAME = "moving-obstacles-plateau"
-HELP = "why A2C levels off among moving obstacles: its settings, the network's capacity, a warm start"
+HELP = ("why A2C levels off among moving obstacles: its settings, the network's capacity, "
+        "a warm start")
 
 FILE = "plateau.json"
 EVAL_EVERY = 20_000
@@ -134,6 +135,11 @@ def clone_optimal_policy(world, epochs, seed=0):
 
 
 def run(args):
+    for option in ("steps", "long_steps"):
+        if getattr(args, option) < EVAL_EVERY:
+            raise InvalidValue(f"--{option.replace('_', '-')} {getattr(args, option)}: a run "
+                               f"needs at least {EVAL_EVERY} steps, the interval between "
+                               f"evaluations; give {EVAL_EVERY} or more")
     torch.set_num_threads(1)
     with _runs.Run(NAME, args, args.seeds, [FILE]) as run:
         start = time.perf_counter()
