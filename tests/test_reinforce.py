@@ -231,11 +231,10 @@ def test_hyperparameters_have_dqn_and_a2c_names_and_seed_0_by_default():
     assert default.history == zero.history
 
 
-def test_the_old_names_still_work_with_a_warning_that_names_the_new_ones():
-    with pytest.warns(DeprecationWarning, match="lr= is now learning_rate="):
-        old = REINFORCE("CartPole-v1", lr=0.05, entropy_coef=0.1)
-    assert old.hyperparameters == REINFORCE("CartPole-v1", learning_rate=0.05,
-                                            ent_coef=0.1).hyperparameters
+def test_the_old_names_are_refused_naming_the_new_ones():
+    with pytest.raises(UsageError, match="lr= is now learning_rate=.*entropy_coef= is now "
+                                         "ent_coef=.*renamed"):
+        REINFORCE("CartPole-v1", lr=0.05, entropy_coef=0.1)
 
 
 def test_renamed_reads_a_recorded_config_with_todays_names():

@@ -40,15 +40,14 @@ weight variants as options:
   policy from collapsing onto one action too early.
 
 The hyperparameters have DQN's and A2C's names (Stable-Baselines3's): ``learning_rate``,
-``ent_coef``, ``seed``. Configs recorded before the rename (the JSON files in
-``rlcourse/data/reinforce/``, checkpoints) say ``lr`` and ``entropy_coef``: `renamed` reads
-them with today's names.
+``ent_coef``, ``seed``; the old ``lr=`` and ``entropy_coef=`` are refused with the new name.
+Configs recorded before the rename (the JSON files in ``rlcourse/data/reinforce/``,
+checkpoints) say ``lr`` and ``entropy_coef``: `renamed` reads them with today's names.
 """
 
 from __future__ import annotations
 
 import inspect
-import warnings
 from typing import Sequence
 
 import gymnasium as gym
@@ -165,21 +164,17 @@ def _optimizer(name, parameters, learning_rate):
     return torch.optim.Adam(parameters, lr=learning_rate)
 
 
-def _old_names(given: dict, learning_rate, ent_coef):
-    """`learning_rate` and `ent_coef` from a call that still spells them ``lr=`` and
-    ``entropy_coef=`` (with a DeprecationWarning naming the new name); any other unknown
-    keyword is refused."""
-    unknown = sorted(set(given) - set(RENAMED))
-    if unknown:
-        options = [name for name in inspect.signature(REINFORCE).parameters
-                   if name not in ("env", "old_names")]
-        raise UsageError(f"unknown REINFORCE option(s) {unknown}; the options are "
-                         f"{sorted(options)}")
-    for old, new in RENAMED.items():
-        if old in given:
-            warnings.warn(f"REINFORCE's {old}= is now {new}= (the name DQN and A2C use)",
-                          DeprecationWarning, stacklevel=3)
-    return given.get("lr", learning_rate), given.get("entropy_coef", ent_coef)
+def _refuse_unknown(given: dict):
+    """A UsageError for keywords REINFORCE does not take; an old name (``lr=``,
+    ``entropy_coef=``) is answered with today's."""
+    old = [f"{name}= is now {RENAMED[name]}=" for name in given if name in RENAMED]
+    if old:
+        raise UsageError(f"REINFORCE's {'; '.join(old)} (the names DQN and A2C use); for a "
+                         "recorded config, REINFORCE(env, **reinforce.renamed(config))")
+    options = [name for name in inspect.signature(REINFORCE).parameters
+               if name not in ("env", "unknown")]
+    raise UsageError(f"unknown REINFORCE option(s) {sorted(given)}; the options are "
+                     f"{sorted(options)}")
 
 
 class REINFORCE:
@@ -215,9 +210,9 @@ class REINFORCE:
                  baseline_lr: float = 0.01, ent_coef: float = 0.0, batch_episodes: int = 1,
                  hidden_sizes: Sequence[int] = (64,), activation: str = "tanh",
                  optimizer: str = "adam", seed: int = 0, observation_space=None,
-                 action_space=None, **old_names):
-        if old_names:      # until every caller says learning_rate= and ent_coef=
-            learning_rate, ent_coef = _old_names(old_names, learning_rate, ent_coef)
+                 action_space=None, **unknown):
+        if unknown:
+            _refuse_unknown(unknown)
         validate.choice("returns", returns, RETURN_MODES)
         validate.discount("gamma", gamma)
         validate.positive("learning_rate", learning_rate, fix="a learning rate is > 0, e.g. 0.01")
