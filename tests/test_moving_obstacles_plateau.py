@@ -43,3 +43,13 @@ def test_runs_shorter_than_one_evaluation_are_refused_before_any_work(tmp_path):
     with pytest.raises(UsageError, match="--long-steps 5: a run needs at least 20000"):
         plateau.run(_args("--long-steps", "5", "--out", str(tmp_path)))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_shipped_experiment_reproduces_its_first_evaluations():
+    # a prefix of the shipped command: one arm's first evaluation (20,000 A2C steps)
+    shipped = plateau.load()
+    arm = "entropy bonus 0.05"
+    rows, _ = plateau.train_a2c(0, plateau.EVAL_EVERY, plateau.ARMS[arm])
+    step, success, entropy = shipped["arms"][arm]["runs"]["0"][0]
+    assert rows[0][:2] == [step, success]           # k / 200 episodes: exact
+    assert rows[0][2] == pytest.approx(entropy, rel=1e-3)

@@ -274,3 +274,22 @@ def test_shipped_cartpole_policies_are_the_commands_best_checkpoints(algo, weigh
     saved = torch.load(tmp_path / "policy.pt", weights_only=True)
     assert saved["num_timesteps"] == shipped["num_timesteps"]
     _assert_same_weights(saved[weights], shipped[weights])
+
+
+def test_the_shipped_optimum_of_the_moving_obstacles_world_reproduces_exactly():
+    # the exact success rates of `rlcourse train moving-obstacles-optimum` (numpy: the same
+    # digits): the best policy, the return-optimal one and the shipped A2C network
+    from rlcourse import moving_obstacles_dp as dp
+    from rlcourse.train import moving_obstacles, moving_obstacles_optimum as optimum
+
+    shipped = optimum.load()
+    world = dp.obstacle_model()
+    _, best = dp.backward_induction(world, dp.SUCCESS)
+    _, best_return = dp.backward_induction(world, dp.ENV_REWARDS)
+    agent = moving_obstacles.load_policy()
+    greedy = dp.policy_table(world, lambda obs: agent.predict(obs, deterministic=True)[0])
+    for recorded, policy in [(shipped["optimal_success"], best),
+                             (shipped["optimal_return"], best_return),
+                             (shipped["a2c"]["greedy"], greedy)]:
+        success = dp.start_value(world, dp.evaluate_policy(world, policy, dp.SUCCESS))
+        assert optimum._round(success) == recorded["success"]
