@@ -47,8 +47,9 @@ def add_arguments(parser):
                         help="training episodes between evaluations (250)")
     parser.add_argument("--eval-episodes", type=int, action=arguments.COUNT, default=200,
                         help="games per evaluation and pairing (200)")
-    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0, 1, 2],
-                        help="one run per seed (0 1 2)")
+    parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+",
+                        default=[0, 1, 2, 3, 4],
+                        help="one run per seed (0 1 2 3 4, the shipped runs)")
     _runs.add_arguments(parser, f"folder that receives {FILE} at the end of the run")
 
 
