@@ -293,3 +293,25 @@ def test_the_shipped_optimum_of_the_moving_obstacles_world_reproduces_exactly():
                              (shipped["a2c"]["greedy"], greedy)]:
         success = dp.start_value(world, dp.evaluate_policy(world, policy, dp.SUCCESS))
         assert optimum._round(success) == recorded["success"]
+
+
+def test_the_shipped_elite_runs_first_iteration_reproduces(tmp_path):
+    # `rlcourse train fetchslide --algo elite` with the report's defaults, as shipped
+    # (elite_report; elite_sorted and elite_forget5 share it until their buffers differ):
+    # its first iteration, 100 trajectories of 200 steps with random actions (20,000 MuJoCo
+    # steps, about 25 s of CPU)
+    import csv
+
+    from rlcourse.cli import main
+
+    assert main(["train", "fetchslide", "--algo", "elite", "--iterations", "1",
+                 "--out", str(tmp_path / "run")]) == 0
+    with open(tmp_path / "run" / "iterations.csv") as file:
+        got = next(csv.DictReader(file))
+    for name in ("elite_report", "elite_sorted"):
+        with open(PACKAGE_DATA / "fetchslide" / f"{name}_iterations.csv") as file:
+            shipped = next(csv.DictReader(file))
+        for key in ("iteration", "steps", "episodes", "train_reached", "train_success",
+                    "mean_return", "elite", "buffer"):
+            assert got[key] == shipped[key], (name, key)
+        assert close(float(got["loss"]), float(shipped["loss"])), name
