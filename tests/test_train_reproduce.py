@@ -315,3 +315,24 @@ def test_the_shipped_elite_runs_first_iteration_reproduces(tmp_path):
                     "mean_return", "elite", "buffer"):
             assert got[key] == shipped[key], (name, key)
         assert close(float(got["loss"]), float(shipped["loss"])), name
+
+
+def test_the_shipped_her_runs_first_evaluation_reproduces(tmp_path):
+    # unit 11's recipe for the shipped DDPG+HER run, cut at its first evaluation (25,000
+    # steps, 5,000 updates: about a minute of CPU); the policy was chosen from that run's
+    # snapshots, its log is her_eval.csv
+    import csv
+
+    from rlcourse.cli import main
+
+    assert main(["train", "fetchslide", "--algo", "her", "--steps", "25000", "--eval-every",
+                 "25000", "--episodes-per-cycle", "4", "--out", str(tmp_path / "run")]) == 0
+    with open(tmp_path / "run" / "eval.csv") as file:
+        got = next(csv.DictReader(file))
+    with open(PACKAGE_DATA / "fetchslide" / "her_eval.csv") as file:
+        shipped = next(csv.DictReader(file))
+    for key in ("steps", "episodes", "updates", "success_rate", "mean_final_distance",
+                "train_success"):
+        assert got[key] == shipped[key], key
+    for key in ("loss", "actor_loss"):
+        assert close(float(got[key]), float(shipped[key])), key
