@@ -35,7 +35,7 @@ import torch
 from rlcourse import arguments
 from rlcourse import moving_obstacles_dp as dp
 from rlcourse.train import _runs
-from rlcourse.train.moving_obstacles import DATA, ENV_ID, evaluate_outcomes
+from rlcourse.train.moving_obstacles import DATA, ENV_ID, OutcomeLogger
 from rlcourse.errors import InvalidValue, UsageError
 
 NAME = "moving-obstacles-plateau"
@@ -45,7 +45,6 @@ HELP = ("why A2C levels off among moving obstacles: its settings, the network's 
 FILE = "plateau.json"
 EVAL_EVERY = 20_000
 EVAL_EPISODES = 200
-EVAL_SEED = 20_000
 #: one A2C setting changed at a time from its defaults (`rlcourse.deep.actor_critic.A2C`)
 ARMS = {
     "defaults": {},
@@ -68,6 +67,17 @@ def add_arguments(parser):
     _runs.add_arguments(parser, f"folder that receives {FILE} at the end of the run")
 
 
+class EntropyLogger(OutcomeLogger):
+    """The training command's evaluation (`OutcomeLogger`: greedy episodes from seeds 20,000
+    up) with the mean policy entropy of the last 200 updates beside it."""
+
+    def evaluate(self, model):
+        mean = super().evaluate(model)
+        entropy = np.mean([losses[2] for losses in model.losses[-200:]])
+        self.rows[-1]["entropy"] = round(float(entropy), 4)
+        return mean
+
+
 def train_a2c(seed, steps, settings=None, actor_state=None):
     """A2C on the world for `steps` steps; its evaluations ``[(step, success, entropy)]``.
 
@@ -78,21 +88,9 @@ def train_a2c(seed, steps, settings=None, actor_state=None):
     model = A2C(ENV_ID, seed=seed, **(settings or {}))
     if actor_state is not None:
         model.policy.actor.load_state_dict(actor_state)
-    envs = [gym.make(ENV_ID) for _ in range(EVAL_EPISODES)]
-    rows, next_at = [], EVAL_EVERY
-
-    def evaluate(model):
-        nonlocal next_at
-        if model.num_timesteps >= next_at:
-            next_at += EVAL_EVERY
-            _, success, _ = evaluate_outcomes(
-                lambda obs: model.predict(obs, deterministic=True)[0], envs, EVAL_SEED)
-            entropy = np.mean([losses[2] for losses in model.losses[-200:]])
-            rows.append([model.num_timesteps, round(float(success.mean()), 4),
-                         round(float(entropy), 4)])
-
-    model.learn(steps, callback=evaluate, progress_bar=False)
-    return rows, model
+    logger = EntropyLogger(seed, [gym.make(ENV_ID) for _ in range(EVAL_EPISODES)], EVAL_EVERY)
+    model.learn(steps, callback=logger, progress_bar=False)
+    return [[row["step"], row["success"], row["entropy"]] for row in logger.rows], model
 
 
 def exact_success(model, act):
