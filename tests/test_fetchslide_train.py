@@ -118,6 +118,22 @@ def test_export_with_max_snapshots_chooses_among_that_many_snapshots(her_run, tm
     assert len([n for n in record["selection"] if n.startswith("snapshots/")]) == 1
 
 
+def test_resume_keeps_the_runs_time_limit_unless_given_a_new_one(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train("--algo", "her", "--out", out, *TINY_HER, "--max-minutes", 0.0001) == 0
+    first = load_file(out / "checkpoint.pt")
+    assert first["steps"] < 200               # stopped by the limit after its first cycle
+    capsys.readouterr()
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    err = capsys.readouterr().err
+    assert "or until 0:00:00 of training" in err.splitlines()[0]
+    assert load_file(out / "checkpoint.pt")["steps"] == first["steps"]    # not one more
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200,
+                 "--max-minutes", 10) == 0      # a new limit is kept from then on
+    assert load_file(out / "checkpoint.pt")["steps"] == 200
+    assert load_file(out / "checkpoint.pt")["settings"]["max_minutes"] == 10
+
+
 def test_the_first_checkpoint_is_written_before_the_first_round(tmp_path, monkeypatch, capsys):
     from rlcourse.train._fetchslide import loop
 

@@ -112,9 +112,10 @@ def train_loop(algorithm, args, out, stop, removed=()):
 
     run, target = algorithm.run, algorithm.target
     settings = run["settings"]
-    for name in ("eval_every", "eval_episodes"):
+    for name in ("eval_every", "eval_episodes", "max_minutes"):   # kept by --resume
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
+    max_minutes = settings.get("max_minutes")
     run["commands"].append({"argv": opts.command_line(args), "started_steps": run["steps"],
                             "forget_on_resume": bool(getattr(args, "forget_on_resume", False)),
                             "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
@@ -123,6 +124,8 @@ def train_loop(algorithm, args, out, stop, removed=()):
         print(f"resuming {out} at {algorithm.position()} ({run['steps']} steps, "
               f"{format_seconds(run['train_seconds'])} of training); "
               f"{max(0, target - run['steps'])} steps left of {target}"
+              + ("" if max_minutes is None else
+                 f", or until {format_seconds(max_minutes * 60)} of training")
               + algorithm.resume_note(args), file=sys.stderr, flush=True)
     if removed:
         print(f"removed {len(removed)} unfinished temporary file(s) in {out} "
@@ -141,7 +144,7 @@ def train_loop(algorithm, args, out, stop, removed=()):
 
     started, cpu_started = time.monotonic(), time.process_time()
     base_seconds, base_cpu = run["train_seconds"], run["cpu_seconds"]
-    limit = None if args.max_minutes is None else args.max_minutes * 60.0
+    limit = None if max_minutes is None else max_minutes * 60.0
     session_steps = run["steps"]
 
     def clock():
@@ -164,7 +167,7 @@ def train_loop(algorithm, args, out, stop, removed=()):
                 reason = "stopped by a signal"
                 break
             if limit is not None and run["train_seconds"] >= limit:
-                reason = f"--max-minutes {args.max_minutes} reached"
+                reason = f"--max-minutes {max_minutes:g} reached"
                 break
             try:
                 done, postfix = algorithm.round(clock)

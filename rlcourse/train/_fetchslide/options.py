@@ -40,7 +40,9 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=int, default=None, metavar="S", action=arguments.SEED,
                         help="random seed of a fresh run (default 0)")
     parser.add_argument("--max-minutes", type=float, default=None, metavar="M",
-                        help="stop when the run's total training time reaches M minutes")
+                        help="stop when the run's total training time (resumed runs "
+                        "included) reaches M minutes; --resume keeps the run's limit unless "
+                        "given a new one")
     parser.add_argument("--eval-every", type=int, default=None, metavar="STEPS",
                         help="evaluate every STEPS environment steps (default: her 10000, "
                         "elite every 10 iterations)")
