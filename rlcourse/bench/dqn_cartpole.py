@@ -15,7 +15,8 @@ training run of ``--steps`` steps without evaluations of our DQN and of Stable-B
 DQN with the same hyperparameters (`sb3_dqn`), one after the other in this process with one
 torch thread, and adds ``ours`` and ``sb3`` (wall and CPU seconds) and ``cpu_ratio`` (ours
 / SB3) to the seed's entry: both measured on the same machine at the same time, so the
-ratio, not the seconds, is the result.
+ratio, not the seconds, is the result. Target: a ratio of at most 1/3 for every seed
+(``meets_speed_target``).
 """
 
 import sys
@@ -25,6 +26,7 @@ from rlcourse.bench import _cartpole
 from rlcourse.errors import UsageError
 
 NAME = "dqn-cartpole"
+TARGET_CPU_RATIO = 1 / 3        # our DQN's CPU time over SB3's, for every seed
 HELP = "train DQN on CartPole-v1 per seed: steps to a mean evaluation return of 475, seconds"
 
 
@@ -78,4 +80,6 @@ def run(args):
             results[str(seed)].update(ours=ours, sb3=sb3, cpu_ratio=round(
                 ours["cpu_seconds"] / sb3["cpu_seconds"], 3))
             print(f"seed {seed}: ours {ours}, SB3 {sb3}", file=sys.stderr, flush=True)
+        results["meets_speed_target"] = all(
+            results[str(seed)]["cpu_ratio"] <= TARGET_CPU_RATIO for seed in args.seeds)
     return results
