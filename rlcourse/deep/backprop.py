@@ -28,7 +28,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-# autograd's own backward functions (the resolved overloads: far less call overhead)
+# the losses and autograd's own backward functions, called without their Python wrappers
+# (F.smooth_l1_loss's checks cost twice its arithmetic on a batch of 64)
+_huber = torch._C._nn.smooth_l1_loss
+_mse = torch._C._nn.mse_loss
 _huber_backward = torch.ops.aten.smooth_l1_loss_backward.default
 _mse_backward = torch.ops.aten.mse_loss_backward.default
 _relu_backward = torch.ops.aten.threshold_backward.default
@@ -43,10 +46,10 @@ def loss_and_gradient(prediction, target, loss: str = "huber"):
     beyond), "mse" ``F.mse_loss``; the gradient is what autograd computes for them.
     """
     if loss == "huber":
-        return (F.smooth_l1_loss(prediction, target),
+        return (_huber(prediction, target, _MEAN, 1.0),
                 _huber_backward(_ONE, prediction, target, _MEAN, 1.0))
     if loss == "mse":
-        return F.mse_loss(prediction, target), _mse_backward(_ONE, prediction, target, _MEAN)
+        return _mse(prediction, target, _MEAN), _mse_backward(_ONE, prediction, target, _MEAN)
     raise ValueError(f"loss must be 'huber' or 'mse', got {loss!r}")
 
 
@@ -137,7 +140,9 @@ class MLPAdam:
         """Scale the gradient so that its global L2 norm is at most `max_grad_norm`."""
         norms = torch._foreach_norm(self.grads, 2.0)        # per tensor, then their norm
         total = torch.linalg.vector_norm(torch.stack(norms), 2.0)
-        self.flat_grad.mul_(torch.clamp(self.max_grad_norm / (total + 1e-6), max=1.0))
+        # max_norm / (total + 1e-6), clamped at 1, as clip_grad_norm_ computes it
+        coefficient = (total + 1e-6).reciprocal_().mul_(self.max_grad_norm).clamp_(max=1.0)
+        self.flat_grad.mul_(coefficient)
         return total
 
     def adam_step(self):

@@ -20,6 +20,7 @@ environment steps trained.
 
 from __future__ import annotations
 
+import math
 import time
 
 import gymnasium as gym
@@ -41,7 +42,7 @@ def feature_size(space) -> int:
                              "the observation with gymnasium.wrappers.FlattenObservation")
         return int(np.sum(space.nvec))
     if isinstance(space, (spaces.Box, spaces.MultiBinary)):
-        return int(np.prod(space.shape))
+        return math.prod(space.shape)           # a Python int, without numpy's overhead
     raise TypeError(f"cannot feed a {type(space).__name__} observation to a network: use a "
                     "Box, Discrete, MultiDiscrete or MultiBinary observation space (or wrap "
                     "the environment)")
