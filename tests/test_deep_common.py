@@ -91,6 +91,22 @@ def test_evaluate_runs_one_episode_per_env_side_by_side():
     assert [info["end"] for info in infos] == [True, True, False]
 
 
+def test_a_return_is_the_rewards_added_in_order():
+    """As a loop adding each reward computes it (the shipped evaluations were made so):
+    numpy's pairwise sum of 1,000 rewards of 0.1 differs from it in the last digit."""
+    class Tenths(_Walk):
+        def step(self, action):
+            t, _, terminated, truncated, info = super().step(action)
+            return t, 0.1, terminated, truncated, info
+
+    running = 0.0
+    for _ in range(1000):
+        running += 0.1
+    assert running != float(np.sum(np.full(1000, 0.1)))        # so the test can tell
+    assert evaluate(lambda obs: np.zeros(len(obs), dtype=int),
+                    [Tenths(1000, limit=2000)])[0] == running
+
+
 def test_evaluate_policy_seeds_each_episode_and_checks_its_count():
     class Greedy:
         def predict(self, obs, deterministic=False):

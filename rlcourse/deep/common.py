@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.deep.episodes import run_episodes
 from rlcourse.errors import UsageError
 
 
@@ -129,28 +130,18 @@ def evaluate(policy, envs, seed: int | None = 0, outcomes: bool = False):
 
     `policy(obs_batch) -> actions` acts on a batch of observations (for a model:
     ``lambda obs: model.predict(obs, deterministic=True)[0]``); the episodes run side by
-    side, so the policy is called once per time step for all of them. Episode i starts
-    from ``reset(seed=seed + i)`` (unseeded when `seed` is None).
+    side, so the policy is called once per time step for all of them (`run_episodes`).
+    Episode i starts from ``reset(seed=seed + i)`` (unseeded when `seed` is None); a
+    return is its rewards added in order.
 
     With ``outcomes=True`` it returns ``(returns, terminated, infos)``: whether each episode
     ended in a terminal state (rather than at a time limit) and the ``info`` of its last step.
     """
-    observations = [env.reset(seed=None if seed is None else seed + i)[0]
-                    for i, env in enumerate(envs)]
-    returns = np.zeros(len(envs))
-    terminal = np.zeros(len(envs), dtype=bool)
-    infos = [{} for _ in envs]
-    alive = list(range(len(envs)))
-    while alive:
-        actions = np.asarray(policy(np.stack([observations[i] for i in alive])))
-        still = []
-        for i, action in zip(alive, actions):
-            observations[i], reward, terminated, truncated, infos[i] = envs[i].step(int(action))
-            returns[i] += float(reward)
-            terminal[i] = terminated
-            if not (terminated or truncated):
-                still.append(i)
-        alive = still
+    seeds = None if seed is None else [seed + i for i in range(len(envs))]
+    episodes = run_episodes(envs, policy, seeds)
+    returns = np.array([episode.running_return for episode in episodes])
+    terminal = np.array([episode.terminated for episode in episodes])
+    infos = [episode.info for episode in episodes]
     return (returns, terminal, infos) if outcomes else returns
 
 
