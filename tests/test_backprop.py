@@ -219,3 +219,29 @@ def test_wrong_updates_are_told_apart():
     _by_hand_run(net, sizes, 16, 200, "huber", 1.0)
     assert all(torch.equal(a.detach(), b) for a, b in zip(reference.parameters(),
                                                           net.parameters()))
+
+
+def _flushing():
+    return bool(backprop._DENORMAL.mul(1.0) == 0)
+
+
+@pytest.mark.parametrize("before", [False, True])
+def test_update_mode_flushes_denormals_and_restores_the_setting(before):
+    torch.set_flush_denormal(before)
+    try:
+        with backprop.update_mode():
+            assert _flushing() and torch.is_inference_mode_enabled()
+            assert float(torch.tensor([2e-38]).mul(0.5)) == 0.0    # 1e-38 is a denormal
+        assert _flushing() == before and not torch.is_inference_mode_enabled()
+    finally:
+        torch.set_flush_denormal(False)
+    assert float(torch.tensor([2e-38]).mul(0.5)) > 0.0
+
+
+def test_dqn_learning_leaves_denormals_as_they_were():
+    import gymnasium as gym
+
+    from rlcourse.deep.dqn import DQN
+
+    DQN(gym.make("CartPole-v1"), seed=0, learning_starts=64).learn(200, progress_bar=False)
+    assert not _flushing()

@@ -24,6 +24,8 @@ Adam (Kingma & Ba 2015, Algorithm 1), with gradient g_t and step t:
     theta_t = theta_{t-1} - lr / (1 - beta1^t) * m_t / (sqrt(v_t / (1 - beta2^t)) + eps)
 """
 
+import contextlib
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -51,6 +53,31 @@ def loss_and_gradient(prediction, target, loss: str = "huber"):
     if loss == "mse":
         return _mse(prediction, target, _MEAN), _mse_backward(_ONE, prediction, target, _MEAN)
     raise ValueError(f"loss must be 'huber' or 'mse', got {loss!r}")
+
+
+# the smallest positive float32 (1.4e-45, a denormal), made from its bits
+_DENORMAL = torch.tensor([1], dtype=torch.int32).view(torch.float32)
+
+
+@contextlib.contextmanager
+def update_mode():
+    """Where updates run fastest: autograd's bookkeeping off (``torch.inference_mode``) and
+    denormal numbers flushed to zero (``torch.set_flush_denormal``), the setting restored
+    on the way out.
+
+    Adam's running mean m of a weight whose gradient is 0 (a dead ReLU unit) decays by 0.9
+    an update and soon falls below 1.2e-38, where a CPU computes about 20 times slower; in
+    DQN's CartPole network a third of m is there. Flushing it changes no weight: the step it
+    makes, lr * m / (sqrt(v) + eps), is below 1e-32, far under half a unit in the last
+    place of any weight above 1e-24.
+    """
+    flushing = bool(_DENORMAL.mul(1.0) == 0)
+    torch.set_flush_denormal(True)
+    try:
+        with torch.inference_mode():
+            yield
+    finally:
+        torch.set_flush_denormal(flushing)
 
 
 def linear_layers(net: nn.Sequential) -> list:

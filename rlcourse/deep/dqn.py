@@ -31,7 +31,8 @@ import torch
 from gymnasium import spaces
 
 from rlcourse import validate
-from rlcourse.deep.backprop import MLPAdam, forward, linear_layers, loss_and_gradient
+from rlcourse.deep.backprop import (MLPAdam, forward, linear_layers, loss_and_gradient,
+                                    update_mode)
 from rlcourse.deep.common import encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.policies import epsilon_greedy, linear_schedule
@@ -254,25 +255,28 @@ class DQN:
         values in unit 09 watches it).
         """
         total, q_total = 0.0, 0.0
-        for _ in range(self.gradient_steps):
-            batch = self.replay.sample(self.batch_size)
-            obs = torch.from_numpy(batch["obs"])
-            next_obs = torch.from_numpy(batch["next_obs"])
-            actions = torch.from_numpy(batch["actions"]).unsqueeze(1)
-            rewards = torch.from_numpy(batch["rewards"])
-            terminated = torch.from_numpy(batch["terminated"])
-            next_online = forward(self._q_layers, next_obs) if self.double_q else None
-            targets = dqn_targets(rewards, forward(self._target_layers, next_obs), terminated,
-                                  self.gamma, next_online)
-            q_all, activations = self.optimizer.forward(obs)      # Q(s, .) for the batch
-            q = q_all.gather(1, actions).squeeze(1)                # Q(s, a)
-            loss, dloss_dq = loss_and_gradient(q, targets, self.loss)
-            # backpropagate (only Q(s, a) gets a gradient), clip its norm, one Adam step
-            grad_q_all = torch.zeros_like(q_all).scatter_add_(1, actions, dloss_dq.unsqueeze(1))
-            self.optimizer.step(grad_q_all, activations)
-            self.num_updates += 1
-            total += loss.item()
-            q_total += q.mean().item()
+        with update_mode():                   # no autograd, denormals flushed (same weights)
+            for _ in range(self.gradient_steps):
+                batch = self.replay.sample(self.batch_size)
+                obs = torch.from_numpy(batch["obs"])
+                next_obs = torch.from_numpy(batch["next_obs"])
+                actions = torch.from_numpy(batch["actions"]).unsqueeze(1)
+                rewards = torch.from_numpy(batch["rewards"])
+                terminated = torch.from_numpy(batch["terminated"])
+                next_q_target = forward(self._target_layers, next_obs)
+                next_online = forward(self._q_layers, next_obs) if self.double_q else None
+                targets = dqn_targets(rewards, next_q_target, terminated, self.gamma,
+                                      next_online)
+                q_all, activations = self.optimizer.forward(obs)      # Q(s, .) for the batch
+                q = q_all.gather(1, actions).squeeze(1)                # Q(s, a)
+                loss, dloss_dq = loss_and_gradient(q, targets, self.loss)
+                # backpropagate (only Q(s, a) gets a gradient), clip its norm, one Adam step
+                grad_q_all = torch.zeros_like(q_all).scatter_add_(1, actions,
+                                                                  dloss_dq.unsqueeze(1))
+                self.optimizer.step(grad_q_all, activations)
+                self.num_updates += 1
+                total += loss.item()
+                q_total += q.mean().item()
         return total / self.gradient_steps, q_total / self.gradient_steps
 
     def _update_target(self):
