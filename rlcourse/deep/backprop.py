@@ -66,8 +66,9 @@ def update_mode():
     on the way out.
 
     Adam's running mean m of a weight whose gradient is 0 (a dead ReLU unit) decays by 0.9
-    an update and soon falls below 1.2e-38, where a CPU computes about 20 times slower; in
-    DQN's CartPole network a third of m is there. Flushing it changes no weight: the step it
+    an update and soon falls below 1.2e-38 (denormal numbers, on which a CPU is slow: with a
+    third of m there, as in DQN's CartPole network after 20,000 steps, Adam's element-wise
+    operations take about twice as long). Flushing it changes no weight: the step it
     makes, lr * m / (sqrt(v) + eps), is below 1e-32, far under half a unit in the last
     place of any weight above 1e-24.
     """

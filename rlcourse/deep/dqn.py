@@ -205,8 +205,9 @@ class DQN:
         # Adam with the gradient computed by hand (deep/backprop.py): autograd's and
         # torch.optim's numbers bit for bit, in a third of the time for so small a network
         self.optimizer = MLPAdam(self.q_net, lr=learning_rate, max_grad_norm=max_grad_norm)
-        self._q_layers = linear_layers(self.q_net)          # for forward passes without
-        self._target_layers = linear_layers(self.q_target)  # the module calls around them
+        # Q_bar's layers, for forward passes without the module calls around them (Q's are
+        # the optimizer's: self.optimizer.layers)
+        self._target_layers = linear_layers(self.q_target)
         self.replay = ReplayBuffer(buffer_size, self.obs_size, rng=self.rng)
         self.num_timesteps = 0       # environment steps taken in all calls to learn
         self.num_updates = 0         # gradient steps taken
@@ -264,7 +265,7 @@ class DQN:
                 rewards = torch.from_numpy(batch["rewards"])
                 terminated = torch.from_numpy(batch["terminated"])
                 next_q_target = forward(self._target_layers, next_obs)
-                next_online = forward(self._q_layers, next_obs) if self.double_q else None
+                next_online = forward(self.optimizer.layers, next_obs) if self.double_q else None
                 targets = dqn_targets(rewards, next_q_target, terminated, self.gamma,
                                       next_online)
                 q_all, activations = self.optimizer.forward(obs)      # Q(s, .) for the batch
@@ -316,7 +317,7 @@ class DQN:
         for _ in progress(range(int(total_timesteps)), desc="DQN", **bar):
             step = self.num_timesteps - start
             self.exploration_rate = epsilon(step)
-            q = forward(self._q_layers, torch.from_numpy(obs_features[None]))[0].numpy()
+            q = forward(self.optimizer.layers, torch.from_numpy(obs_features[None]))[0].numpy()
             action = epsilon_greedy(q, self.exploration_rate, self.rng, ties="first")
             next_obs, reward, terminated, truncated, _ = env.step(action)
             next_features = encode(self.observation_space, next_obs)[0]
