@@ -387,3 +387,52 @@ def test_her_arms_are_options_that_a_resume_keeps(tmp_path, capsys):
     assert "--n-critics 2 (checkpoint: 3)" in capsys.readouterr().err
     assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
     assert load_file(out / "checkpoint.pt")["steps"] == 200
+
+
+def test_an_arm_is_recorded_beside_the_shipped_policy_without_replacing_it(her_run, tmp_path):
+    import json
+    import shutil
+
+    from rlcourse.train.fetchslide import export_arm
+
+    dest = tmp_path / "data"
+    dest.mkdir()
+    shutil.copyfile(SHIPPED / "policy.pt", dest / "policy.pt")
+    before = (dest / "policy.pt").read_bytes()
+    record = export_arm(her_run, dest, "arm", episodes=2, ranges=3, seed_start=10,
+                        select_seed_start=50, refine=2, refine_episodes=2, command="test")
+    assert (dest / "policy.pt").read_bytes() == before
+    assert sorted(p.name for p in dest.iterdir()) == ["arm.json", "arm_eval.csv", "policy.pt"]
+    assert rows(dest / "arm_eval.csv") == rows(her_run / "eval.csv")
+    assert record == json.loads((dest / "arm.json").read_text())
+    # the same three disjoint ranges for the arm and for the shipped policy
+    assert record["ranges"] == [[10, 11], [12, 13], [14, 15]]
+    for scores in (record["evaluation"], record["shipped_policy_evaluation"]):
+        assert [e["seeds"] for e in scores] == [[10, 11], [12, 13], [14, 15]]
+    arm = sum(sum(e["success"]) for e in record["evaluation"])
+    shipped = sum(sum(e["success"]) for e in record["shipped_policy_evaluation"])
+    assert shipped >= 3 and record["beats_shipped_policy"] is (arm > shipped)
+    assert record["exported_from"] in record["refined"] and record["selection_seeds"] == [50, 51]
+    assert record["steps"] == 200 and record["policy_steps"] in (100, 200)
+    # re-recording the same run replaces its own record
+    export_arm(her_run, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
+               refine_episodes=1)
+    assert json.loads((dest / "arm.json").read_text())["ranges"] == [[0, 0]]
+
+
+@pytest.mark.parametrize("name, message", [("her", "belong to another result"),
+                                           ("other", "record of another run"),
+                                           ("../x", "plain file name")])
+def test_an_arm_never_takes_another_records_name(her_run, tmp_path, capsys, name, message):
+    dest = tmp_path / "data"
+    dest.mkdir()
+    (dest / "her_eval.csv").write_text("the shipped run's log\n")
+    (dest / "other.json").write_text('{"run_folder": "/work/runs/other"}\n')
+    (dest / "other_eval.csv").write_text("another arm's log\n")
+    assert main(["train", "fetchslide-export", str(her_run), "--out", str(dest), "--name",
+                 name]) == 2
+    assert message in capsys.readouterr().err
+    assert (dest / "her_eval.csv").read_text() == "the shipped run's log\n"
+    assert (dest / "other_eval.csv").read_text() == "another arm's log\n"
+    assert sorted(p.name for p in dest.iterdir()) == ["her_eval.csv", "other.json",
+                                                      "other_eval.csv"]

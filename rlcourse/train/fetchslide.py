@@ -19,7 +19,7 @@ folder and checkpoints), `loop` (the training loop and the two algorithms), `res
 (CSV logs), `export`.
 """
 
-from rlcourse.train._fetchslide.export import export, export_elite  # noqa: F401
+from rlcourse.train._fetchslide.export import export, export_arm, export_elite  # noqa: F401
 from rlcourse.train._fetchslide.loop import EVAL_SEED_START, evaluate, run  # noqa: F401
 from rlcourse.train._fetchslide.options import add_arguments  # noqa: F401
 from rlcourse.train._fetchslide.runfolder import CHECKPOINT, SNAPSHOTS  # noqa: F401

@@ -2,10 +2,13 @@
 
     rlcourse train fetchslide-export RUN --out rlcourse/data/fetchslide
     rlcourse train fetchslide-export ELITE_RUN --out rlcourse/data/fetchslide --name elite_report
+    rlcourse train fetchslide-export HER_RUN --out rlcourse/data/fetchslide --name her_gamma095
 
 A HER run: choose its best policy on held-out seeds (`rlcourse.train.fetchslide.export`) and
 write ``policy.pt``, ``policy.json`` (with this command in it) and ``her_eval.csv``. An elite
-run: write ``NAME_eval.csv``, ``NAME_iterations.csv`` and ``NAME.json``.
+run: write ``NAME_eval.csv``, ``NAME_iterations.csv`` and ``NAME.json``. A HER run with
+``--name``: record it as an arm (`export_arm`: its chosen policy and the shipped one scored
+on the same disjoint seed ranges) without replacing the shipped policy.
 """
 
 NAME = "fetchslide-export"
@@ -19,8 +22,10 @@ def add_arguments(parser):
     parser.add_argument("--out", required=True, metavar="DIR", action=arguments.OUTPUT_FOLDER,
                         help="the folder to publish into (the shipped data: "
                         "rlcourse/data/fetchslide)")
-    parser.add_argument("--name", default="elite", metavar="NAME",
-                        help="elite runs: the files' name (default elite)")
+    parser.add_argument("--name", default=None, metavar="NAME",
+                        help="publish the run's record as NAME.json and NAME_eval.csv (elite "
+                        "runs: always, default elite; HER runs: an arm compared with the "
+                        "shipped policy, whose policy.pt is left as it is)")
     parser.add_argument("--episodes", type=int, default=100, metavar="N", action=arguments.COUNT,
                         help="HER: episodes of each selection score and of the report")
     parser.add_argument("--seed", type=int, default=0, metavar="S", action=arguments.SEED,
@@ -29,6 +34,9 @@ def add_arguments(parser):
     parser.add_argument("--select-seed", type=int, default=2_000_000, metavar="S",
                         action=arguments.SEED,
                         help="HER: the selection episodes use seeds from S (default 2000000)")
+    parser.add_argument("--ranges", type=int, default=3, metavar="K", action=arguments.COUNT,
+                        help="HER with --name: score the arm and the shipped policy on K "
+                        "disjoint ranges of N seeds from S (default 3)")
     parser.add_argument("--max-snapshots", type=int, default=None, metavar="K",
                         action=arguments.COUNT,
                         help="HER: consider only the K snapshots best by periodic evaluation")
@@ -40,15 +48,26 @@ def run(args):
 
     from rlcourse.errors import UsageError
     from rlcourse.fetchslide import load_file
-    from rlcourse.train._fetchslide.export import export, export_elite
+    from rlcourse.train._fetchslide.export import export, export_arm, export_elite
     from rlcourse.train._fetchslide.runfolder import CHECKPOINT
 
     state = load_file(Path(args.run_dir) / CHECKPOINT, required=("algo",))
     command = " ".join(["rlcourse", "train", NAME] + sys.argv[3:]) if sys.argv[1:3] == [
         "train", NAME] else None
     if state["algo"] == "elite":
-        record = export_elite(args.run_dir, args.out, args.name, command=command)
-        return {"elite": args.name, "iterations": record["iterations"], "out": args.out}
+        name = args.name or "elite"
+        record = export_elite(args.run_dir, args.out, name, command=command)
+        return {"elite": name, "iterations": record["iterations"], "out": args.out}
+    if args.name is not None:
+        record = export_arm(args.run_dir, args.out, args.name, episodes=args.episodes,
+                            ranges=args.ranges, seed_start=args.seed,
+                            select_seed_start=args.select_seed,
+                            max_snapshots=args.max_snapshots, command=command)
+        return {"arm": args.name, "policy_steps": record["policy_steps"],
+                "success_rates": [e["success_rate"] for e in record["evaluation"]],
+                "shipped_success_rates": None if record["shipped_policy_evaluation"] is None
+                else [e["success_rate"] for e in record["shipped_policy_evaluation"]],
+                "beats_shipped_policy": record["beats_shipped_policy"], "out": args.out}
     record = export(args.run_dir, args.out, episodes=args.episodes, seed_start=args.seed,
                     select_seed_start=args.select_seed, max_snapshots=args.max_snapshots,
                     command=command)

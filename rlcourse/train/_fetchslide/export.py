@@ -15,25 +15,22 @@ from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, ITE
 from rlcourse.train._fetchslide.runfolder import CHECKPOINT, SNAPSHOTS
 
 
-def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_000,
-           elite_run=None, max_snapshots=None, refine=5, refine_episodes=400, command=None):
-    """Ship the best policy of the HER run in `run_dir` into `dest` (rlcourse/data/fetchslide).
+def choose_policy(run_dir, episodes=100, select_seed_start=2_000_000, max_snapshots=None,
+                  refine=5, refine_episodes=400):
+    """Choose the best policy of the HER run in `run_dir` on held-out seeds.
 
     The candidates are the run's latest ``policy.pt``, its ``best_policy.pt`` (best on the
     periodic evaluation) and the policies in ``snapshots/`` (the `max_snapshots` best by
     their periodic evaluation, when given). Each is scored on `episodes` episodes seeded from
     `select_seed_start`; the `refine` best are scored again on `refine_episodes` further
     seeds (one 100-episode score is uncertain by about +-0.05, too much to rank 40 policies
-    by), and the one with the most successes in all its episodes is shipped, then evaluated
-    on the reported seeds ``seed_start .. seed_start + episodes - 1`` (seeds not used to
-    choose it, so the reported number carries no selection bias). Writes ``policy.pt``
-    (actor and normaliser only), ``policy.json`` (the training and export commands, steps,
-    time, versions, the evaluation and its seeds) and ``her_eval.csv``; with `elite_run`,
-    also `export_elite`'s files for it.
+    by), and the one with the most successes in all its episodes is chosen. Returns
+    ``(state, name, policy, choice)``: the run's checkpoint, the chosen file's name in the
+    run folder, the policy, and the record of the choice (every candidate's score).
     """
-    from rlcourse.fetchslide import evaluate_policy, load_file, load_policy, save_file
+    from rlcourse.fetchslide import evaluate_policy, load_file, load_policy
 
-    run_dir, dest = Path(run_dir), Path(dest)
+    run_dir = Path(run_dir)
     state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
     if state["algo"] != "her":
         raise UsageError(f"{run_dir} is a run of --algo {state['algo']}: export ships a HER "
@@ -61,32 +58,61 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
         print(f"{n}: success {refined[n]:.3f} on {episodes + refine_episodes} episodes",
               file=sys.stderr)
     name = max(refined, key=refined.get)
-    policy = candidates[name][1]
-    result = evaluate_policy(policy, episodes, seed_start)
-    dest.mkdir(parents=True, exist_ok=True)
-    shipped = load_file(run_dir / name)
-    save_file(dest / "policy.pt", **shipped)
-    record = {
-        "policy": "policy.pt", "algo": state["algo"], "config": state["config"],
-        "commands": state["commands"], "export_command": command,
+    choice = {
         "run_folder": str(run_dir), "exported_from": name,
-        "policy_steps": int(shipped["steps"]),
-        "policy_train_seconds": round(float(shipped["train_seconds"]), 1),
-        "run_steps_at_export": int(state["steps"]),
-        "run_train_seconds_at_export": round(float(state["train_seconds"]), 1),
-        "run_cpu_seconds_at_export": round(float(state.get("cpu_seconds", 0.0)), 1),
         "selection": {n: round(candidates[n][0], 4) for n in candidates},
         "selection_steps": {n: candidates[n][1].info.get("steps") for n in candidates},
         "selection_seeds": [select_seed_start, select_seed_start + episodes - 1],
         "refined": {n: round(refined[n], 4) for n in refined},
         "refined_seeds": [select_seed_start, select_seed_start + episodes + refine_episodes - 1],
-        "evaluation": {"episodes": episodes, "seeds": result["seeds"].tolist(),
-                       "success_rate": float(result["success"].mean()),
-                       "mean_final_distance": round(float(result["final_distance"].mean()), 4),
-                       "success": result["success"].astype(int).tolist(),
-                       "final_distance": np.round(result["final_distance"], 4).tolist(),
-                       "puck_moved": np.round(np.linalg.norm(result["final"] - result["start"],
-                                                             axis=1), 4).tolist()},
+    }
+    return state, name, candidates[name][1], choice
+
+
+def _evaluation(result):
+    return {"episodes": len(result["seeds"]), "seeds": result["seeds"].tolist(),
+            "success_rate": float(result["success"].mean()),
+            "mean_final_distance": round(float(result["final_distance"].mean()), 4),
+            "success": result["success"].astype(int).tolist(),
+            "final_distance": np.round(result["final_distance"], 4).tolist(),
+            "puck_moved": np.round(np.linalg.norm(result["final"] - result["start"],
+                                                  axis=1), 4).tolist()}
+
+
+def _run_record(state):
+    return {"algo": state["algo"], "config": state["config"], "commands": state["commands"]}
+
+
+def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_000,
+           elite_run=None, max_snapshots=None, refine=5, refine_episodes=400, command=None):
+    """Ship the best policy of the HER run in `run_dir` into `dest` (rlcourse/data/fetchslide).
+
+    `choose_policy` chooses it on held-out seeds; it is then evaluated on the reported seeds
+    ``seed_start .. seed_start + episodes - 1`` (seeds not used to choose it, so the reported
+    number carries no selection bias). Writes ``policy.pt`` (actor and normaliser only),
+    ``policy.json`` (the training and export commands, steps, time, versions, the evaluation
+    and its seeds) and ``her_eval.csv``; with `elite_run`, also `export_elite`'s files for it.
+    """
+    from rlcourse.fetchslide import evaluate_policy, load_file, save_file
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    state, name, policy, choice = choose_policy(run_dir, episodes, select_seed_start,
+                                                max_snapshots, refine, refine_episodes)
+    result = evaluate_policy(policy, episodes, seed_start)
+    dest.mkdir(parents=True, exist_ok=True)
+    shipped = load_file(run_dir / name)
+    save_file(dest / "policy.pt", **shipped)
+    record = {
+        "policy": "policy.pt", **_run_record(state), "export_command": command,
+        "run_folder": choice["run_folder"], "exported_from": name,
+        "policy_steps": int(shipped["steps"]),
+        "policy_train_seconds": round(float(shipped["train_seconds"]), 1),
+        "run_steps_at_export": int(state["steps"]),
+        "run_train_seconds_at_export": round(float(state["train_seconds"]), 1),
+        "run_cpu_seconds_at_export": round(float(state.get("cpu_seconds", 0.0)), 1),
+        **{k: choice[k] for k in ("selection", "selection_steps", "selection_seeds", "refined",
+                                  "refined_seeds")},
+        "evaluation": _evaluation(result),
         "versions": versions(),
         "exported": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
@@ -94,6 +120,72 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
     shutil.copyfile(run_dir / EVAL_CSV, dest / "her_eval.csv")
     if elite_run is not None:
         export_elite(elite_run, dest)
+    return record
+
+
+def _refuse_another_records_name(dest, name, run_dir):
+    """A record is ``NAME.json`` with its ``NAME_*.csv``: publishing under a name replaces
+    only the same run's earlier record, never another result's files (``her_eval.csv``
+    belongs to ``policy.json``)."""
+    if not name or any(c in name for c in "/\\") or name.startswith("."):
+        raise UsageError(f"--name {name!r}: give a plain file name such as her_gamma095")
+    record_file = dest / f"{name}.json"
+    if record_file.is_file():
+        try:
+            folder = json.loads(record_file.read_text()).get("run_folder")
+        except (ValueError, AttributeError):
+            folder = None
+        if folder != str(run_dir):
+            raise UsageError(f"{record_file} is the record of another run ({folder}): "
+                             "choose another --name")
+    elif any(dest.glob(f"{name}_*.csv")):
+        raise UsageError(f"{dest} already has files named {name}_*.csv that belong to another "
+                         "result: choose another --name")
+
+
+def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
+               select_seed_start=2_000_000, max_snapshots=None, refine=5, refine_episodes=400,
+               command=None):
+    """Record an experiment ("arm") of a HER run in `dest` without shipping its policy.
+
+    Chooses the run's best policy as `export` would (`choose_policy`, among the
+    `max_snapshots` best snapshots), then scores it and the policy shipped in `dest` (when
+    there is one) on the same `ranges` disjoint ranges of `episodes` seeds from
+    `seed_start`: the course's target is judged per range. Writes ``NAME_eval.csv`` (the
+    run's periodic evaluations) and ``NAME.json`` (commands, configuration, steps, training
+    and CPU time, the choice, both scores per range, versions); ``policy.pt`` is left as it
+    is: ship the arm with `export` if it is the better one.
+    """
+    from rlcourse.fetchslide import evaluate_policy, load_file, load_policy
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    _refuse_another_records_name(dest, name, run_dir)
+    state, chosen, policy, choice = choose_policy(run_dir, episodes, select_seed_start,
+                                                  max_snapshots, refine, refine_episodes)
+    starts = [seed_start + k * episodes for k in range(ranges)]
+
+    def by_range(p):
+        return [_evaluation(evaluate_policy(p, episodes, s)) for s in starts]
+
+    arm = by_range(policy)
+    shipped = by_range(load_policy(dest / "policy.pt")) if (dest / "policy.pt").is_file() else None
+    record = {
+        **_run_record(state), "export_command": command, **choice,
+        "policy_steps": int(load_file(run_dir / chosen)["steps"]),
+        "steps": int(state["steps"]),
+        "train_seconds": round(float(state["train_seconds"]), 1),
+        "cpu_seconds": round(float(state.get("cpu_seconds", 0.0)), 1),
+        "ranges": [[s, s + episodes - 1] for s in starts],
+        "evaluation": arm,
+        "shipped_policy_evaluation": shipped,
+        "beats_shipped_policy": None if shipped is None else bool(
+            sum(sum(e["success"]) for e in arm) > sum(sum(e["success"]) for e in shipped)),
+        "versions": state.get("versions"),
+        "exported": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(run_dir / EVAL_CSV, dest / f"{name}_eval.csv")
+    (dest / f"{name}.json").write_text(json.dumps(record, indent=1) + "\n")
     return record
 
 
@@ -105,6 +197,7 @@ def export_elite(run_dir, dest, name="elite", command=None):
     from rlcourse.fetchslide import load_file
 
     run_dir, dest = Path(run_dir), Path(dest)
+    _refuse_another_records_name(dest, name, run_dir)
     state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "agent"))
     if state["algo"] != "elite":
         raise UsageError(f"{run_dir} is a run of --algo {state['algo']}, not an elite run")
