@@ -398,11 +398,15 @@ def test_an_arm_is_recorded_beside_the_shipped_policy_without_replacing_it(her_r
     dest = tmp_path / "data"
     dest.mkdir()
     shutil.copyfile(SHIPPED / "policy.pt", dest / "policy.pt")
+    shutil.copyfile(SHIPPED / "policy.json", dest / "policy.json")
     before = (dest / "policy.pt").read_bytes()
     record = export_arm(her_run, dest, "arm", episodes=2, ranges=3, seed_start=10,
                         select_seed_start=50, refine=2, refine_episodes=2, command="test")
     assert (dest / "policy.pt").read_bytes() == before
-    assert sorted(p.name for p in dest.iterdir()) == ["arm.json", "arm_eval.csv", "policy.pt"]
+    assert sorted(p.name for p in dest.iterdir()) == ["arm.json", "arm_eval.csv", "policy.json",
+                                                      "policy.pt"]
+    shipped_record = json.loads((SHIPPED / "policy.json").read_text())
+    assert record["shipped_policy"]["exported_from"] == shipped_record["exported_from"]
     assert rows(dest / "arm_eval.csv") == rows(her_run / "eval.csv")
     assert record == json.loads((dest / "arm.json").read_text())
     # the same three disjoint ranges for the arm and for the shipped policy

@@ -59,7 +59,7 @@ def choose_policy(run_dir, episodes=100, select_seed_start=2_000_000, max_snapsh
               file=sys.stderr)
     name = max(refined, key=refined.get)
     choice = {
-        "run_folder": str(run_dir), "exported_from": name,
+        "run_folder": str(run_dir), "exported_from": name, "max_snapshots": max_snapshots,
         "selection": {n: round(candidates[n][0], 4) for n in candidates},
         "selection_steps": {n: candidates[n][1].info.get("steps") for n in candidates},
         "selection_seeds": [select_seed_start, select_seed_start + episodes - 1],
@@ -169,6 +169,11 @@ def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
 
     arm = by_range(policy)
     shipped = by_range(load_policy(dest / "policy.pt")) if (dest / "policy.pt").is_file() else None
+    shipped_from = None
+    if shipped is not None and (dest / "policy.json").is_file():
+        shipped_record = json.loads((dest / "policy.json").read_text())
+        shipped_from = {k: shipped_record.get(k) for k in ("run_folder", "exported_from",
+                                                           "policy_steps", "exported")}
     record = {
         **_run_record(state), "export_command": command, **choice,
         "policy_steps": int(load_file(run_dir / chosen)["steps"]),
@@ -177,6 +182,7 @@ def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
         "cpu_seconds": round(float(state.get("cpu_seconds", 0.0)), 1),
         "ranges": [[s, s + episodes - 1] for s in starts],
         "evaluation": arm,
+        "shipped_policy": shipped_from,
         "shipped_policy_evaluation": shipped,
         "beats_shipped_policy": None if shipped is None else bool(
             sum(sum(e["success"]) for e in arm) > sum(sum(e["success"]) for e in shipped)),
