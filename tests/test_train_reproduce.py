@@ -318,15 +318,24 @@ def test_the_shipped_elite_runs_first_iteration_reproduces(tmp_path):
 
 
 def test_the_shipped_her_runs_first_evaluation_reproduces(tmp_path):
-    # unit 11's recipe for the shipped DDPG+HER run, cut at its first evaluation (25,000
-    # steps, 5,000 updates: about a minute of CPU); the policy was chosen from that run's
-    # snapshots, its log is her_eval.csv
+    # the shipped DDPG+HER run's own first command (policy.json), cut at its first
+    # evaluation (25,000 steps, 5,000 updates: about a minute of CPU); the policy was chosen
+    # from that run's snapshots, its log is her_eval.csv
     import csv
+    import json
 
     from rlcourse.cli import main
 
-    assert main(["train", "fetchslide", "--algo", "her", "--steps", "25000", "--eval-every",
-                 "25000", "--episodes-per-cycle", "4", "--out", str(tmp_path / "run")]) == 0
+    record = json.loads((PACKAGE_DATA / "fetchslide" / "policy.json").read_text())
+    argv = record["commands"][0]["argv"]
+    assert argv[:5] == ["rlcourse", "train", "fetchslide", "--algo", "her"]
+    words = {argv[i]: argv[i + 1] for i in range(3, len(argv) - 1, 2)}
+    assert set(words) - {"--algo", "--steps", "--out", "--max-minutes"} <= {
+        "--eval-every", "--episodes-per-cycle", "--gamma", "--batch-size", "--updates-per-cycle"}
+    assert words["--eval-every"] == "25000"
+    words.update({"--steps": "25000", "--out": str(tmp_path / "run")})
+    words.pop("--max-minutes", None)
+    assert main(["train", "fetchslide", *[w for pair in words.items() for w in pair]]) == 0
     with open(tmp_path / "run" / "eval.csv") as file:
         got = next(csv.DictReader(file))
     with open(PACKAGE_DATA / "fetchslide" / "her_eval.csv") as file:
