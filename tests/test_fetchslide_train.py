@@ -440,3 +440,15 @@ def test_an_arm_never_takes_another_records_name(her_run, tmp_path, capsys, name
     assert (dest / "other_eval.csv").read_text() == "another arm's log\n"
     assert sorted(p.name for p in dest.iterdir()) == ["her_eval.csv", "other.json",
                                                       "other_eval.csv"]
+
+
+def test_the_export_command_ships_a_her_runs_policy_and_errors_name_the_command(her_run, tmp_path,
+                                                                               capsys):
+    dest = tmp_path / "data"
+    assert main(["train", "fetchslide-export", str(her_run), "--out", str(dest), "--episodes",
+                 "1", "--select-seed", "50", "--json"]) == 0
+    assert sorted(p.name for p in dest.iterdir()) == ["her_eval.csv", "policy.json", "policy.pt"]
+    capsys.readouterr()
+    assert main(["train", "fetchslide-export", str(tmp_path / "nothing"), "--out", str(dest),
+                 "--name", "arm"]) == 2
+    assert capsys.readouterr().err.startswith("rlcourse train fetchslide-export: error:")

@@ -22,7 +22,8 @@ def add_arguments(parser):
     parser.add_argument("--out", required=True, metavar="DIR", action=arguments.OUTPUT_FOLDER,
                         help="the folder to publish into (the shipped data: "
                         "rlcourse/data/fetchslide)")
-    parser.add_argument("--name", default=None, metavar="NAME",
+    # dest: `args.name` is the train command's own name (rlcourse.cli)
+    parser.add_argument("--name", dest="record_name", default=None, metavar="NAME",
                         help="publish the run's record as NAME.json and NAME_eval.csv (elite "
                         "runs: always, default elite; HER runs: an arm compared with the "
                         "shipped policy, whose policy.pt is left as it is)")
@@ -55,15 +56,15 @@ def run(args):
     command = " ".join(["rlcourse", "train", NAME] + sys.argv[3:]) if sys.argv[1:3] == [
         "train", NAME] else None
     if state["algo"] == "elite":
-        name = args.name or "elite"
+        name = args.record_name or "elite"
         record = export_elite(args.run_dir, args.out, name, command=command)
         return {"elite": name, "iterations": record["iterations"], "out": args.out}
-    if args.name is not None:
-        record = export_arm(args.run_dir, args.out, args.name, episodes=args.episodes,
+    if args.record_name is not None:
+        record = export_arm(args.run_dir, args.out, args.record_name, episodes=args.episodes,
                             ranges=args.ranges, seed_start=args.seed,
                             select_seed_start=args.select_seed,
                             max_snapshots=args.max_snapshots, command=command)
-        return {"arm": args.name, "policy_steps": record["policy_steps"],
+        return {"arm": args.record_name, "policy_steps": record["policy_steps"],
                 "success_rates": [e["success_rate"] for e in record["evaluation"]],
                 "shipped_success_rates": None if record["shipped_policy_evaluation"] is None
                 else [e["success_rate"] for e in record["shipped_policy_evaluation"]],
