@@ -452,3 +452,31 @@ def test_the_export_command_ships_a_her_runs_policy_and_errors_name_the_command(
     assert main(["train", "fetchslide-export", str(tmp_path / "nothing"), "--out", str(dest),
                  "--name", "arm"]) == 2
     assert capsys.readouterr().err.startswith("rlcourse train fetchslide-export: error:")
+
+
+def test_a_recorded_arm_is_shipped_as_it_was_chosen(her_run, tmp_path, capsys):
+    import json
+
+    from rlcourse.train.fetchslide import export_arm
+
+    dest = tmp_path / "data"
+    arm = export_arm(her_run, dest, "arm", episodes=2, ranges=1, select_seed_start=50, refine=2,
+                     refine_episodes=2)
+    shipped = export(her_run, dest, episodes=2, seed_start=7, arm="arm", command="test")
+    assert shipped["exported_from"] == arm["exported_from"]
+    assert shipped["refined"] == arm["refined"] and shipped["selection"] == arm["selection"]
+    assert shipped["chosen_by"] == "the arm record arm.json"
+    assert shipped["evaluation"]["seeds"] == [7, 8]
+    assert load_policy(dest / "policy.pt").info["steps"] == arm["policy_steps"]
+    assert json.loads((dest / "policy.json").read_text()) == shipped
+    # refused: no such record, another run's record, both --arm and --name
+    record = json.loads((dest / "arm.json").read_text())
+    (dest / "other.json").write_text(json.dumps({**record, "run_folder": "/work/runs/x"}))
+    before = (dest / "policy.pt").read_bytes()
+    for words, message in [(["--arm", "none"], "record the run first with --name none"),
+                           (["--arm", "other"], "records the run /work/runs/x"),
+                           (["--arm", "arm", "--name", "arm"], "give one of them")]:
+        assert main(["train", "fetchslide-export", str(her_run), "--out", str(dest),
+                     *words]) == 2
+        assert message in capsys.readouterr().err
+    assert (dest / "policy.pt").read_bytes() == before

@@ -38,6 +38,9 @@ def add_arguments(parser):
     parser.add_argument("--ranges", type=int, default=3, metavar="K", action=arguments.COUNT,
                         help="HER with --name: score the arm and the shipped policy on K "
                         "disjoint ranges of N seeds from S (default 3)")
+    parser.add_argument("--arm", default=None, metavar="NAME",
+                        help="HER: ship the policy that the arm record NAME.json in --out "
+                        "chose for this run (--name NAME), without choosing again")
     parser.add_argument("--max-snapshots", type=int, default=None, metavar="K",
                         action=arguments.COUNT,
                         help="HER: consider only the K snapshots best by periodic evaluation")
@@ -52,6 +55,9 @@ def run(args):
     from rlcourse.train._fetchslide.export import export, export_arm, export_elite
     from rlcourse.train._fetchslide.runfolder import CHECKPOINT
 
+    if args.arm is not None and args.record_name is not None:
+        raise UsageError(f"--arm {args.arm} ships a recorded arm's policy and --name "
+                         f"{args.record_name} records an arm: give one of them")
     state = load_file(Path(args.run_dir) / CHECKPOINT, required=("algo",))
     command = " ".join(["rlcourse", "train", NAME] + sys.argv[3:]) if sys.argv[1:3] == [
         "train", NAME] else None
@@ -71,6 +77,6 @@ def run(args):
                 "beats_shipped_policy": record["beats_shipped_policy"], "out": args.out}
     record = export(args.run_dir, args.out, episodes=args.episodes, seed_start=args.seed,
                     select_seed_start=args.select_seed, max_snapshots=args.max_snapshots,
-                    command=command)
+                    command=command, arm=args.arm)
     return {"exported_from": record["exported_from"], "policy_steps": record["policy_steps"],
             "success_rate": record["evaluation"]["success_rate"], "out": args.out}

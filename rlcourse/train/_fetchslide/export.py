@@ -69,6 +69,31 @@ def choose_policy(run_dir, episodes=100, select_seed_start=2_000_000, max_snapsh
     return state, name, candidates[name][1], choice
 
 
+def _recorded_choice(run_dir, dest, arm):
+    """The choice that `export_arm` recorded in ``dest/ARM.json`` for the run in `run_dir`,
+    checked against the run folder as it is now."""
+    from rlcourse.fetchslide import load_file
+
+    record_file = dest / f"{arm}.json"
+    if not record_file.is_file():
+        raise UsageError(f"no arm record {record_file}: record the run first with --name {arm}")
+    record = json.loads(record_file.read_text())
+    if record.get("run_folder") != str(run_dir):
+        raise UsageError(f"{record_file} records the run {record.get('run_folder')}, not "
+                         f"{run_dir}: give that run folder or another --arm")
+    state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
+    if state["algo"] != "her":
+        raise UsageError(f"{run_dir} is a run of --algo {state['algo']}: --arm ships a HER policy")
+    name = record["exported_from"]
+    steps = int(load_file(run_dir / name, required=("steps",))["steps"])
+    if steps != record["policy_steps"]:
+        raise UsageError(f"{run_dir / name} holds the policy after {steps} steps, the record "
+                         f"chose it after {record['policy_steps']}: record the run again")
+    keys = ("run_folder", "exported_from", "max_snapshots", "selection", "selection_steps",
+            "selection_seeds", "refined", "refined_seeds")
+    return state, name, {k: record.get(k) for k in keys}
+
+
 def _evaluation(result):
     return {"episodes": len(result["seeds"]), "seeds": result["seeds"].tolist(),
             "success_rate": float(result["success"].mean()),
@@ -84,20 +109,27 @@ def _run_record(state):
 
 
 def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_000,
-           elite_run=None, max_snapshots=None, refine=5, refine_episodes=400, command=None):
+           elite_run=None, max_snapshots=None, refine=5, refine_episodes=400, command=None,
+           arm=None):
     """Ship the best policy of the HER run in `run_dir` into `dest` (rlcourse/data/fetchslide).
 
-    `choose_policy` chooses it on held-out seeds; it is then evaluated on the reported seeds
-    ``seed_start .. seed_start + episodes - 1`` (seeds not used to choose it, so the reported
-    number carries no selection bias). Writes ``policy.pt`` (actor and normaliser only),
-    ``policy.json`` (the training and export commands, steps, time, versions, the evaluation
-    and its seeds) and ``her_eval.csv``; with `elite_run`, also `export_elite`'s files for it.
+    `choose_policy` chooses it on held-out seeds, or, with `arm`, the choice recorded in
+    ``dest/ARM.json`` by `export_arm` for this run is taken as it is (the same procedure,
+    not repeated). The policy is then evaluated on the reported seeds ``seed_start ..
+    seed_start + episodes - 1`` (seeds not used to choose it, so the reported number carries
+    no selection bias). Writes ``policy.pt`` (actor and normaliser only), ``policy.json``
+    (the training and export commands, steps, time, versions, the evaluation and its seeds)
+    and ``her_eval.csv``; with `elite_run`, also `export_elite`'s files for it.
     """
-    from rlcourse.fetchslide import evaluate_policy, load_file, save_file
+    from rlcourse.fetchslide import evaluate_policy, load_file, load_policy, save_file
 
     run_dir, dest = Path(run_dir), Path(dest)
-    state, name, policy, choice = choose_policy(run_dir, episodes, select_seed_start,
-                                                max_snapshots, refine, refine_episodes)
+    if arm is None:
+        state, name, policy, choice = choose_policy(run_dir, episodes, select_seed_start,
+                                                    max_snapshots, refine, refine_episodes)
+    else:
+        state, name, choice = _recorded_choice(run_dir, dest, arm)
+        policy = load_policy(run_dir / name)
     result = evaluate_policy(policy, episodes, seed_start)
     dest.mkdir(parents=True, exist_ok=True)
     shipped = load_file(run_dir / name)
@@ -105,6 +137,7 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
     record = {
         "policy": "policy.pt", **_run_record(state), "export_command": command,
         "run_folder": choice["run_folder"], "exported_from": name,
+        "chosen_by": f"the arm record {arm}.json" if arm else "this export",
         "policy_steps": int(shipped["steps"]),
         "policy_train_seconds": round(float(shipped["train_seconds"]), 1),
         "run_steps_at_export": int(state["steps"]),
