@@ -110,6 +110,9 @@ def test_every_command_spells_each_idea_the_same_way(command, parser):
     if "--out" in options:     # a folder, checked before any work
         assert options["--out"].metavar == "DIR", f"{command}: --out is a folder"
     for option, action in options.items():
+        # rlcourse.cli keeps the command in args.command, args.name and args.func
+        assert action.dest not in ("command", "name", "func"), \
+            f"{command} {option}: its dest {action.dest!r} would replace the command's own"
         if option in ("--seed", "--seeds"):
             assert action.__class__.__name__ == "checked(seed)", f"{command} {option} unchecked"
 
@@ -125,6 +128,12 @@ def test_the_convention_test_sees_a_retired_name():
     parser.add_argument("--json", action="store_true")
     with pytest.raises(AssertionError, match="use --steps"):
         test_every_command_spells_each_idea_the_same_way("demo", parser)
+    clash = argparse.ArgumentParser()
+    _cartpole.add_arguments(clash, steps=10)
+    clash.add_argument("--json", action="store_true")
+    clash.add_argument("--name")
+    with pytest.raises(AssertionError, match="would replace the command's own"):
+        test_every_command_spells_each_idea_the_same_way("demo", clash)
 
 
 def test_a_plugin_is_imported_for_its_own_subcommand_only():
