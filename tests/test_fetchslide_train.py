@@ -480,3 +480,16 @@ def test_a_recorded_arm_is_shipped_as_it_was_chosen(her_run, tmp_path, capsys):
                      *words]) == 2
         assert message in capsys.readouterr().err
     assert (dest / "policy.pt").read_bytes() == before
+
+
+def test_an_arm_record_knows_its_run_folder_however_it_is_spelled(her_run, tmp_path, monkeypatch):
+    from rlcourse.train.fetchslide import export_arm
+
+    dest = tmp_path / "data"
+    arm = export_arm(her_run, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
+                     refine_episodes=1)
+    monkeypatch.chdir(her_run.parent)
+    spelled = os.path.join("..", her_run.parent.name, her_run.name)
+    assert export(spelled, dest, episodes=1, arm="arm")["exported_from"] == arm["exported_from"]
+    export_arm(spelled, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
+               refine_episodes=1)

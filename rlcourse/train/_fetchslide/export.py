@@ -78,7 +78,7 @@ def _recorded_choice(run_dir, dest, arm):
     if not record_file.is_file():
         raise UsageError(f"no arm record {record_file}: record the run first with --name {arm}")
     record = json.loads(record_file.read_text())
-    if record.get("run_folder") != str(run_dir):
+    if not _same_folder(record.get("run_folder"), run_dir):
         raise UsageError(f"{record_file} records the run {record.get('run_folder')}, not "
                          f"{run_dir}: give that run folder or another --arm")
     state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
@@ -156,6 +156,10 @@ def export(run_dir, dest, episodes=100, seed_start=0, select_seed_start=2_000_00
     return record
 
 
+def _same_folder(recorded, run_dir):
+    return recorded is not None and Path(recorded).resolve() == Path(run_dir).resolve()
+
+
 def _refuse_another_records_name(dest, name, run_dir):
     """A record is ``NAME.json`` with its ``NAME_*.csv``: publishing under a name replaces
     only the same run's earlier record, never another result's files (``her_eval.csv``
@@ -168,7 +172,7 @@ def _refuse_another_records_name(dest, name, run_dir):
             folder = json.loads(record_file.read_text()).get("run_folder")
         except (ValueError, AttributeError):
             folder = None
-        if folder != str(run_dir):
+        if not _same_folder(folder, run_dir):
             raise UsageError(f"{record_file} is the record of another run ({folder}): "
                              "choose another --name")
     elif any(dest.glob(f"{name}_*.csv")):
@@ -186,8 +190,9 @@ def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
     there is one) on the same `ranges` disjoint ranges of `episodes` seeds from
     `seed_start`: the course's target is judged per range. Writes ``NAME_eval.csv`` (the
     run's periodic evaluations) and ``NAME.json`` (commands, configuration, steps, training
-    and CPU time, the choice, both scores per range, versions); ``policy.pt`` is left as it
-    is: ship the arm with `export` if it is the better one.
+    and CPU time, the choice, both scores per range, ``beats_shipped_policy``: more successes
+    over all the ranges, versions); ``policy.pt`` is left as it is: ship the arm with
+    ``export(..., arm=NAME)`` if it is the better one.
     """
     from rlcourse.fetchslide import evaluate_policy, load_file, load_policy
 
