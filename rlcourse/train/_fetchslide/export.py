@@ -15,6 +15,17 @@ from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, ITE
 from rlcourse.train._fetchslide.runfolder import CHECKPOINT, SNAPSHOTS
 
 
+def _her_run_state(run_dir):
+    """The checkpoint of the HER run in `run_dir` (refused for an elite run)."""
+    from rlcourse.fetchslide import load_file
+
+    state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
+    if state["algo"] != "her":
+        raise UsageError(f"{run_dir} is a run of --algo {state['algo']}: export ships a HER "
+                         "policy; use export_elite (--name) for an elite run's record")
+    return state
+
+
 def choose_policy(run_dir, episodes=100, select_seed_start=2_000_000, max_snapshots=None,
                   refine=5, refine_episodes=400):
     """Choose the best policy of the HER run in `run_dir` on held-out seeds.
@@ -28,13 +39,10 @@ def choose_policy(run_dir, episodes=100, select_seed_start=2_000_000, max_snapsh
     ``(state, name, policy, choice)``: the run's checkpoint, the chosen file's name in the
     run folder, the policy, and the record of the choice (every candidate's score).
     """
-    from rlcourse.fetchslide import evaluate_policy, load_file, load_policy
+    from rlcourse.fetchslide import evaluate_policy, load_policy
 
     run_dir = Path(run_dir)
-    state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
-    if state["algo"] != "her":
-        raise UsageError(f"{run_dir} is a run of --algo {state['algo']}: export ships a HER "
-                         "policy; use export_elite (--name) for an elite run's record")
+    state = _her_run_state(run_dir)
     names = [n for n in ("policy.pt", "best_policy.pt") if (run_dir / n).is_file()]
     snapshots = sorted((run_dir / SNAPSHOTS).glob("*.pt"))
     if max_snapshots is not None:
@@ -81,9 +89,7 @@ def _recorded_choice(run_dir, dest, arm):
     if not _same_folder(record.get("run_folder"), run_dir):
         raise UsageError(f"{record_file} records the run {record.get('run_folder')}, not "
                          f"{run_dir}: give that run folder or another --arm")
-    state = load_file(run_dir / CHECKPOINT, required=("kind", "algo", "steps", "history"))
-    if state["algo"] != "her":
-        raise UsageError(f"{run_dir} is a run of --algo {state['algo']}: --arm ships a HER policy")
+    state = _her_run_state(run_dir)
     name = record["exported_from"]
     steps = int(load_file(run_dir / name, required=("steps",))["steps"])
     if steps != record["policy_steps"]:
