@@ -1,6 +1,7 @@
 """``rlcourse train fetchslide``: runs, resumes, and the faults a careless user meets."""
 
 import csv
+import json
 import os
 
 import numpy as np
@@ -493,3 +494,31 @@ def test_an_arm_record_knows_its_run_folder_however_it_is_spelled(her_run, tmp_p
     assert export(spelled, dest, episodes=1, arm="arm")["exported_from"] == arm["exported_from"]
     export_arm(spelled, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
                refine_episodes=1)
+
+
+@pytest.mark.parametrize("run, words, message", [
+    ("elite", ["--episodes", "5"], "--episodes would be ignored"),
+    ("elite", ["--arm", "arm", "--max-snapshots", "3"], "--arm, --max-snapshots would be"),
+    ("her", ["--ranges", "2"], "add --name NAME"),
+    ("her", ["--arm", "arm", "--select-seed", "9"], "--select-seed would be ignored"),
+    ("her", ["--arm", "arm", "--max-snapshots", "3"], "record the run again with --name"),
+])
+def test_an_export_refuses_the_options_it_would_ignore(her_run, straight_elite_run, tmp_path,
+                                                        capsys, run, words, message):
+    from rlcourse.train.fetchslide import export_arm
+
+    dest = tmp_path / "data"
+    export_arm(her_run, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
+               refine_episodes=1)
+    before = {p.name: p.read_bytes() for p in dest.iterdir()}
+    folder = {"her": her_run, "elite": straight_elite_run}[run]
+    assert main(["train", "fetchslide-export", str(folder), "--out", str(dest), *words]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "leave it out" in err
+    assert {p.name: p.read_bytes() for p in dest.iterdir()} == before
+    # the options a mode reads are taken: the same words minus the ignored one work
+    if run == "her" and words[0] == "--arm":
+        assert main(["train", "fetchslide-export", str(folder), "--out", str(dest),
+                     "--arm", "arm", "--episodes", "1", "--seed", "4"]) == 0
+        assert load_policy(dest / "policy.pt").info["steps"] == json.loads(
+            (dest / "arm.json").read_text())["policy_steps"]

@@ -15,6 +15,34 @@ NAME = "fetchslide-export"
 HELP = "publish a finished FetchSlide run (HER: choose and ship its policy; elite: its logs)"
 
 
+DEFAULTS = {"episodes": 100, "seed": 0, "select_seed": 2_000_000, "ranges": 3}
+# the HER options each kind of export reads; any other one given would be ignored: refused
+USES = {
+    "elite": (),
+    "her": ("episodes", "seed", "select_seed", "max_snapshots"),
+    "her --arm": ("arm", "episodes", "seed"),            # the choice itself is recorded
+    "her --name": ("episodes", "seed", "select_seed", "ranges", "max_snapshots"),
+}
+WHY_NOT = {
+    "elite": "an elite run's export copies its record and logs; these choose and score a "
+             "HER policy",
+    "her": "--ranges scores an arm record: add --name NAME",
+    "her --arm": "--arm ships the choice its record made, on the selection seeds and "
+                 "snapshots recorded there; record the run again with --name to change them",
+}
+
+
+def _refuse_ignored_options(args, mode):
+    ignored = [k for k in ("arm", "episodes", "seed", "select_seed", "ranges", "max_snapshots")
+               if getattr(args, k) is not None and k not in USES[mode]]
+    if ignored:
+        from rlcourse.errors import UsageError
+
+        given = ", ".join("--" + k.replace("_", "-") for k in ignored)
+        raise UsageError(f"{given} would be ignored for {args.run_dir} ({WHY_NOT[mode]}): "
+                         "leave it out")
+
+
 def add_arguments(parser):
     from rlcourse import arguments
 
@@ -27,17 +55,21 @@ def add_arguments(parser):
                         help="publish the run's record as NAME.json and NAME_eval.csv (elite "
                         "runs: always, default elite; HER runs: an arm compared with the "
                         "shipped policy, whose policy.pt is left as it is)")
-    parser.add_argument("--episodes", type=int, default=100, metavar="N", action=arguments.COUNT,
-                        help="HER: episodes of each selection score and of the report")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", action=arguments.SEED,
+    # the HER options default to None so that `run` can refuse those a mode would ignore
+    parser.add_argument("--episodes", type=int, default=None, metavar="N",
+                        action=arguments.COUNT,
+                        help="HER: episodes of each selection score and of the report "
+                        f"(default {DEFAULTS['episodes']})")
+    parser.add_argument("--seed", type=int, default=None, metavar="S", action=arguments.SEED,
                         help="HER: the reported evaluation's episodes use seeds S .. S+N-1 "
-                        "(default 0)")
-    parser.add_argument("--select-seed", type=int, default=2_000_000, metavar="S",
+                        f"(default {DEFAULTS['seed']})")
+    parser.add_argument("--select-seed", type=int, default=None, metavar="S",
                         action=arguments.SEED,
-                        help="HER: the selection episodes use seeds from S (default 2000000)")
-    parser.add_argument("--ranges", type=int, default=3, metavar="K", action=arguments.COUNT,
+                        help="HER: the selection episodes use seeds from S (default "
+                        f"{DEFAULTS['select_seed']})")
+    parser.add_argument("--ranges", type=int, default=None, metavar="K", action=arguments.COUNT,
                         help="HER with --name: score the arm and the shipped policy on K "
-                        "disjoint ranges of N seeds from S (default 3)")
+                        f"disjoint ranges of N seeds from S (default {DEFAULTS['ranges']})")
     parser.add_argument("--arm", default=None, metavar="NAME",
                         help="HER: ship the policy that the arm record NAME.json in --out "
                         "chose for this run (--name NAME), without choosing again")
@@ -61,11 +93,18 @@ def run(args):
     state = load_file(Path(args.run_dir) / CHECKPOINT, required=("algo",))
     command = " ".join(["rlcourse", "train", NAME] + sys.argv[3:]) if sys.argv[1:3] == [
         "train", NAME] else None
-    if state["algo"] == "elite":
+    mode = "elite" if state["algo"] == "elite" else (
+        "her --name" if args.record_name is not None else
+        "her --arm" if args.arm is not None else "her")
+    _refuse_ignored_options(args, mode)
+    for key, value in DEFAULTS.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if mode == "elite":
         name = args.record_name or "elite"
         record = export_elite(args.run_dir, args.out, name, command=command)
         return {"elite": name, "iterations": record["iterations"], "out": args.out}
-    if args.record_name is not None:
+    if mode == "her --name":
         record = export_arm(args.run_dir, args.out, args.record_name, episodes=args.episodes,
                             ranges=args.ranges, seed_start=args.seed,
                             select_seed_start=args.select_seed,
