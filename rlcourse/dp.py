@@ -263,8 +263,8 @@ def bellman_optimality_backup(mdp: TabularMDP, V, gamma) -> np.ndarray:
 def greedy_policy(mdp: TabularMDP, Q, current=None, tol=1e-9) -> np.ndarray:
     """The greedy policy pi'(s) = argmax_a Q[s, a] among valid actions (S&B section 4.2).
 
-    Ties go to the lowest action index, except that an action of `current` whose q-value is
-    within `tol` of the best is kept: policy iteration then stops instead of switching
+    Ties (q-values within `tol` of the best) go to the lowest action index, except that an
+    action of `current` whose q-value is within `tol` of the best is kept: policy iteration then stops instead of switching
     forever between equally good actions (S&B Exercise 4.4). Terminal states get action 0.
     """
     _check_mdp(mdp)
@@ -272,7 +272,9 @@ def greedy_policy(mdp: TabularMDP, Q, current=None, tol=1e-9) -> np.ndarray:
     if Q.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(f"Q must have shape ({mdp.n_states}, {mdp.n_actions}), got {Q.shape}")
     Q = np.where(mdp.valid, Q, -np.inf)
-    best = Q.argmax(axis=1)
+    # the first action within tol of the best: a tie stays a tie whatever the last bits of
+    # the floating-point sums (which differ between CPUs and BLAS builds)
+    best = (Q >= Q.max(axis=1, keepdims=True) - tol).argmax(axis=1)
     if current is not None:
         current = np.asarray(current, dtype=int)
         if current.shape != (mdp.n_states,):

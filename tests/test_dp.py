@@ -71,6 +71,20 @@ def test_q_from_v_and_greedy_policy():
     assert dp.greedy_policy(mdp, np.zeros((16, 4)), current=np.full(16, 2))[5] == 2
 
 
+def test_a_tie_left_by_rounding_goes_to_the_lowest_action_on_every_cpu():
+    # two equal values that rounding left 2e-15 apart (which one is larger depends on the
+    # order of the sums, so on the CPU and BLAS build): the tie goes to action 0, as it
+    # would for exactly equal values; a real difference above tol still wins
+    mdp = sutton_barto_4x4()
+    Q = np.zeros((16, 4))
+    Q[5] = [-10.000000000000012, -10.00000000000001, -12.0, -10.00000000000001]
+    Q[6] = [-10.0, -9.99, -10.0, -10.0]
+    greedy = dp.greedy_policy(mdp, Q)
+    assert greedy[5] == 0 and greedy[6] == 1
+    # with tol=0 the last bits decide, as numpy's argmax alone would
+    assert dp.greedy_policy(mdp, Q, tol=0.0)[5] == 1
+
+
 def test_invalid_actions_are_never_chosen():
     mdp = two_state()
     mdp = TabularMDP(mdp.P, [[5.0, 100.0], [0.0, 10.0]], valid=[[True, False], [True, True]])
