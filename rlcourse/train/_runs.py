@@ -94,6 +94,14 @@ def git_commit():
     return head, sorted(line[3:] for line in status.splitlines())
 
 
+def cpu_kernels():
+    """The instruction set torch's CPU kernels use here ("AVX2", "AVX512", ...): a trained
+    network repeats bit for bit only where the kernels, and so the rounding, are the same."""
+    import torch
+
+    return torch.backends.cpu.get_cpu_capability()
+
+
 def package_versions():
     versions = {"python": platform.python_version()}
     for name in PACKAGES:
@@ -101,6 +109,7 @@ def package_versions():
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = UNKNOWN
+    versions["cpu_kernels"] = cpu_kernels()
     return versions
 
 

@@ -40,6 +40,7 @@ def versions():
     import torch
 
     import rlcourse
+    from rlcourse.train._runs import cpu_kernels
 
     try:
         from importlib.metadata import version
@@ -50,4 +51,4 @@ def versions():
     return {"python": sys.version.split()[0], "numpy": np.__version__,
             "torch": str(torch.__version__), "gymnasium": gymnasium.__version__,
             "gymnasium-robotics": robotics, "mujoco": mujoco.__version__,
-            "rlcourse": rlcourse.__version__}
+            "rlcourse": rlcourse.__version__, "cpu_kernels": cpu_kernels()}
