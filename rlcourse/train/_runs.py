@@ -95,11 +95,19 @@ def git_commit():
 
 
 def cpu_kernels():
-    """The instruction set torch's CPU kernels use here ("AVX2", "AVX512", ...): a trained
-    network repeats bit for bit only where the kernels, and so the rounding, are the same."""
+    """The CPU and the instruction set torch's kernels use on it, e.g. "AVX2, AuthenticAMD
+    AMD EPYC": a trained network repeats bit for bit only where the kernels, and so the
+    rounding, are the same (MKL also takes other paths on AMD than on Intel)."""
     import torch
 
-    return torch.backends.cpu.get_cpu_capability()
+    cpu = platform.processor() or platform.machine()
+    try:
+        info = dict((part.strip() for part in line.split(":", 1))
+                    for line in Path("/proc/cpuinfo").read_text().splitlines() if ":" in line)
+        cpu = " ".join(info[k] for k in ("vendor_id", "model name") if k in info) or cpu
+    except OSError:
+        pass
+    return f"{torch.backends.cpu.get_cpu_capability()}, {cpu}"
 
 
 def package_versions():
