@@ -419,6 +419,9 @@ def test_an_arm_is_recorded_beside_the_shipped_policy_without_replacing_it(her_r
     assert shipped >= 3 and record["beats_shipped_policy"] is (arm > shipped)
     assert record["exported_from"] in record["refined"] and record["selection_seeds"] == [50, 51]
     assert record["steps"] == 200 and record["policy_steps"] in (100, 200)
+    import torch
+    assert record["export_versions"]["cpu_kernels"].startswith(
+        torch.backends.cpu.get_cpu_capability() + ", ")      # the machine that scored them
     # re-recording the same run replaces its own record
     export_arm(her_run, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
                refine_episodes=1)

@@ -197,7 +197,7 @@ def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
     `seed_start`: the course's target is judged per range. Writes ``NAME_eval.csv`` (the
     run's periodic evaluations) and ``NAME.json`` (commands, configuration, steps, training
     and CPU time, the choice, both scores per range, ``beats_shipped_policy``: more successes
-    over all the ranges, versions); ``policy.pt`` is left as it is: ship the arm with
+    over all the ranges, the versions of the training and of the export); ``policy.pt`` is left as it is: ship the arm with
     ``export(..., arm=NAME)`` if it is the better one.
     """
     from rlcourse.fetchslide import evaluate_policy, load_file, load_policy
@@ -231,6 +231,7 @@ def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
         "beats_shipped_policy": None if shipped is None else bool(
             sum(sum(e["success"]) for e in arm) > sum(sum(e["success"]) for e in shipped)),
         "versions": state.get("versions"),
+        "export_versions": versions(),      # the machine that scored the policies
         "exported": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     dest.mkdir(parents=True, exist_ok=True)
