@@ -17,6 +17,18 @@ import torch
 from rlcourse.train._runs import PACKAGE_DATA
 
 TORCH_REL = 1e-4
+# CPUs whose torch kernels were seen not to repeat the long shipped torch runs below bit for
+# bit (rlcourse.train._runs.cpu_kernels(); 2026-12-22: four tests failed there, passed on CI
+# and on the machines that trained the runs); the short prefixes above still match there
+OTHER_ROUNDING = {"AVX2, AuthenticAMD AMD EPYC"}
+
+
+def same_kernels_as_the_shipped_runs():
+    from rlcourse.train._runs import cpu_kernels
+
+    if cpu_kernels() in OTHER_ROUNDING:
+        pytest.skip(f"{cpu_kernels()}: this CPU's torch kernels round differently from those "
+                    "that trained the shipped run, and a long run repeats only on the same kernels")
 
 
 @pytest.fixture(autouse=True)
@@ -233,6 +245,7 @@ def test_dqn_grids_dqn_first_evaluations_reproduce(env):
 
 
 def test_reinforce_cartpole_stopping_rule_reproduces_a_shipped_seed():
+    same_kernels_as_the_shipped_runs()
     import json
 
     from rlcourse.bench import reinforce_cartpole as bench
@@ -258,6 +271,7 @@ def _assert_same_weights(got, shipped, path=""):
 
 @pytest.mark.parametrize("algo, weights", [("a2c", "policy"), ("dqn", "q_net")])
 def test_shipped_cartpole_policies_are_the_commands_best_checkpoints(algo, weights, tmp_path):
+    same_kernels_as_the_shipped_runs()
     # `rlcourse train cartpole --algo ALGO --seeds 0 --save-policy` saves seed 0's model at
     # its best evaluation; train up to that step and compare the checkpoints
     from rlcourse.train import cartpole
@@ -318,6 +332,7 @@ def test_the_shipped_elite_runs_first_iteration_reproduces(tmp_path):
 
 
 def test_the_shipped_her_runs_first_evaluation_reproduces(tmp_path):
+    same_kernels_as_the_shipped_runs()
     # the shipped DDPG+HER run's own first command (policy.json), cut at its first
     # evaluation (25,000 steps, 5,000 updates: about a minute of CPU); the policy was chosen
     # from that run's snapshots, its log is her_eval.csv
