@@ -264,8 +264,9 @@ def greedy_policy(mdp: TabularMDP, Q, current=None, tol=1e-9) -> np.ndarray:
     """The greedy policy pi'(s) = argmax_a Q[s, a] among valid actions (S&B section 4.2).
 
     Ties (q-values within `tol` of the best) go to the lowest action index, except that an
-    action of `current` whose q-value is within `tol` of the best is kept: policy iteration then stops instead of switching
-    forever between equally good actions (S&B Exercise 4.4). Terminal states get action 0.
+    action of `current` whose q-value is within `tol` of the best is kept: policy iteration
+    then stops instead of switching forever between equally good actions (S&B Exercise 4.4).
+    Terminal states get action 0.
     """
     _check_mdp(mdp)
     Q = np.asarray(Q, dtype=float)

@@ -197,8 +197,8 @@ def export_arm(run_dir, dest, name, episodes=100, ranges=3, seed_start=0,
     `seed_start`: the course's target is judged per range. Writes ``NAME_eval.csv`` (the
     run's periodic evaluations) and ``NAME.json`` (commands, configuration, steps, training
     and CPU time, the choice, both scores per range, ``beats_shipped_policy``: more successes
-    over all the ranges, the versions of the training and of the export); ``policy.pt`` is left as it is: ship the arm with
-    ``export(..., arm=NAME)`` if it is the better one.
+    over all the ranges, the versions of the training and of the export); ``policy.pt`` is
+    left as it is: ship the arm with ``export(..., arm=NAME)`` if it is the better one.
     """
     from rlcourse.fetchslide import evaluate_policy, load_file, load_policy
 
