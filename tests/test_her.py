@@ -250,3 +250,88 @@ def test_ensemble_min_is_ddpg_td3_or_a_random_pair():
     # min over a random pair of 4: -4 whenever the pair holds it (prob. 1/2), never -1
     assert set(picks) == {-2.0, -3.0, -4.0}
     assert np.mean(np.array(picks) == -4.0) == pytest.approx(0.5, abs=0.1)
+
+
+def episode_with_goal(rng, start, goal, T=EPISODE_STEPS):
+    """An episode whose puck moves along x from `start` cm, with desired goal (goal, 1, 0)."""
+    ag = np.zeros((T + 1, 3), np.float32)
+    ag[:, 0] = (start + np.arange(T + 1)) * 0.01
+    return {"obs": rng.standard_normal((T + 1, 25)).astype(np.float32), "ag": ag,
+            "g": np.tile(np.array([[goal, 1.0, 0.0]], np.float32), (T, 1)),
+            "actions": rng.uniform(-1, 1, (T, 4)).astype(np.float32)}
+
+
+def futureactual_batch(n_episodes=6, batch_size=40_000, warmup=0, seed=4):
+    rng = np.random.default_rng(seed)
+    buffer = HERBuffer(capacity=10, relabel="futureactual", actual_fraction=0.4,
+                       future_warmup=warmup)
+    # episode i: the puck runs from 1000 * i cm (so every achieved goal names its episode),
+    # the desired goal is (100 + i, 1, 0) (y = 1 tells desired from achieved goals)
+    for i in range(n_episodes):
+        buffer.store(episode_with_goal(rng, 1000 * i, 100.0 + i))
+    # which episode and step each sampled transition came from, from its observation
+    where = {tuple(buffer.obs[e, t]): (e, t) for e in range(n_episodes)
+             for t in range(EPISODE_STEPS)}
+    batch = buffer.sample(batch_size, rng)
+    ep, t = np.array([where[tuple(o)] for o in batch["obs"]]).T
+    return buffer, batch, ep, t
+
+
+def test_futureactual_mixes_own_future_and_borrowed_desired_goals():
+    buffer, batch, ep, t = futureactual_batch()
+    g = batch["g"]
+    own = (g[:, 1] == 1.0) & (g[:, 0] == 100.0 + ep)
+    borrowed = (g[:, 1] == 1.0) & ~own
+    achieved = g[:, 1] == 0.0
+    assert np.all(own | borrowed | achieved)
+    # the mixture of mrl's futureactual_2_2: 20% own, 40% future, 40% other episodes' goals
+    # (a borrowed goal can come from the same episode: 1 in 6 here, counted as own)
+    assert own.mean() == pytest.approx(0.2 + 0.4 / 6, abs=0.01)
+    assert borrowed.mean() == pytest.approx(0.4 * 5 / 6, abs=0.01)
+    assert achieved.mean() == pytest.approx(0.4, abs=0.01)
+    # every borrowed goal is some stored episode's desired goal ...
+    assert set(np.round(g[borrowed, 0] - 100).astype(int)) == set(range(6))
+    # ... and every achieved goal comes from the future of the transition's own episode:
+    # no achieved goal of another episode leaks in
+    cm = np.round(g[achieved, 0] * 100).astype(int)
+    assert np.all(cm - 1000 * ep[achieved] > t[achieved])
+    assert np.all(cm - 1000 * ep[achieved] <= EPISODE_STEPS)
+    np.testing.assert_array_equal(batch["rewards"],
+                                  sparse_reward(buffer.ag[ep, t + 1], g))
+
+
+def test_futureactual_relabels_as_future_during_its_warmup():
+    # 6 episodes are 300 steps, below a warm-up of 1000: no borrowed goals yet
+    _, batch, ep, t = futureactual_batch(warmup=1000)
+    g = batch["g"]
+    own = (g[:, 1] == 1.0) & (g[:, 0] == 100.0 + ep)
+    assert np.all(own | (g[:, 1] == 0.0))
+    assert own.mean() == pytest.approx(0.2, abs=0.01)
+
+
+def test_future_strategy_draws_are_unchanged_by_the_new_option():
+    # the default strategy must give the same batch as before the option existed (the
+    # shipped FetchSlide runs were trained with it)
+    rng = np.random.default_rng(5)
+    a, b = HERBuffer(capacity=4), HERBuffer(capacity=4, relabel="future", future_warmup=0)
+    for _ in range(3):
+        e = fake_episode(rng)
+        a.store(e)
+        b.store(e)
+    x, y = a.sample(256, np.random.default_rng(9)), b.sample(256, np.random.default_rng(9))
+    for key in x:
+        np.testing.assert_array_equal(x[key], y[key])
+    rng = np.random.default_rng(9)
+    ep, t = rng.integers(0, 3, 256), rng.integers(0, EPISODE_STEPS, 256)
+    relabel = rng.random(256) < 0.8
+    future = her_future_indices(t, EPISODE_STEPS, rng)
+    expected = a.g[ep, t].copy()
+    expected[relabel] = a.ag[ep[relabel], future[relabel]]
+    np.testing.assert_array_equal(x["g"], expected)
+
+
+def test_relabel_options_are_checked():
+    with pytest.raises(ValueError, match="relabel='final'"):
+        HERBuffer(capacity=2, relabel="final")
+    with pytest.raises(ValueError, match="actual_fraction=0.9"):
+        HERBuffer(capacity=2, relabel="futureactual", actual_fraction=0.9)

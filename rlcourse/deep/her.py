@@ -54,6 +54,9 @@ class HERConfig:
     episodes_per_cycle: int = 2
     buffer_episodes: int = 20_000          # 1 million transitions
     replay_k: int = 4
+    relabel: str = "future"                # or "futureactual" (Pitis et al. 2019, mrl)
+    actual_fraction: float = 0.4           # futureactual: goals borrowed from other episodes
+    future_warmup: int = 25_000            # futureactual: plain 'future' until so many steps
     random_eps: float = 0.3
     noise_eps: float = 0.2
     action_l2: float = 1.0
@@ -97,16 +100,38 @@ def relabel_future(achieved_goals, desired_goals, t, rng, replay_k=4, reward_fn=
     return goals, reward_fn(achieved_goals[t + 1], goals).astype(np.float32)
 
 
+RELABEL_STRATEGIES = ("future", "futureactual")
+
+
 class HERBuffer:
     """Whole episodes in preallocated arrays; `sample` draws relabelled transitions.
+
+    Relabelling (`relabel`): ``"future"`` (Andrychowicz et al. 2017) keeps a transition's
+    goal with probability ``1 / (1 + replay_k)`` and otherwise replaces it by the goal
+    achieved at a random later step of the same episode. ``"futureactual"`` (Pitis et al.
+    2019, "Maximum entropy gain exploration", spitis/mrl) replaces a further
+    `actual_fraction` of the goals by the *desired* goals of randomly chosen stored episodes:
+    with ``replay_k = 4`` and 0.4, 20% own goals, 40% future achieved goals, 40% borrowed
+    desired goals (mrl's ``futureactual_2_2``). In FetchSlide the desired goal is drawn
+    independently of the puck's start, so borrowed goals follow the test distribution. Until
+    the buffer holds `future_warmup` steps, ``"futureactual"`` relabels as ``"future"``.
 
     Per episode: ``obs`` (T + 1, 25), ``ag`` (T + 1, 3), ``g`` (T, 3), ``actions`` (T, 4).
     When full, the oldest episode is overwritten.
     """
 
-    def __init__(self, capacity, horizon=EPISODE_STEPS, replay_k=4, reward_fn=sparse_reward):
+    def __init__(self, capacity, horizon=EPISODE_STEPS, replay_k=4, reward_fn=sparse_reward,
+                 relabel="future", actual_fraction=0.4, future_warmup=25_000):
+        if relabel not in RELABEL_STRATEGIES:
+            raise ValueError(f"relabel={relabel!r}: choose one of {', '.join(RELABEL_STRATEGIES)}")
+        own = 1.0 / (1.0 + replay_k)
+        if relabel == "futureactual" and not 0.0 <= actual_fraction <= 1.0 - own:
+            raise ValueError(f"actual_fraction={actual_fraction} must lie in [0, {1.0 - own:g}]"
+                             f" (replay_k={replay_k} keeps {own:g} of the goals)")
         self.capacity, self.horizon, self.replay_k = int(capacity), int(horizon), int(replay_k)
         self.reward_fn = reward_fn
+        self.relabel, self.actual_fraction = relabel, float(actual_fraction)
+        self.future_warmup = int(future_warmup)
         T = self.horizon
         self.obs = np.zeros((self.capacity, T + 1, OBS_SIZE), np.float32)
         self.ag = np.zeros((self.capacity, T + 1, GOAL_SIZE), np.float32)
@@ -133,9 +158,18 @@ class HERBuffer:
         ep = rng.integers(0, self.size, batch_size)
         t = rng.integers(0, self.horizon, batch_size)
         goals = self.g[ep, t].copy()
-        relabel = rng.random(batch_size) < 1.0 - 1.0 / (1.0 + self.replay_k)
+        u = rng.random(batch_size)
+        relabel = u < 1.0 - 1.0 / (1.0 + self.replay_k)
         future = her_future_indices(t, self.horizon, rng)
-        goals[relabel] = self.ag[ep[relabel], future[relabel]]
+        if self.relabel == "futureactual" and self.size * self.horizon >= self.future_warmup:
+            # the last `actual_fraction` of the relabelled ones: another episode's desired goal
+            actual = u < self.actual_fraction
+            other_ep = rng.integers(0, self.size, batch_size)
+            other_t = rng.integers(0, self.horizon, batch_size)
+            goals[relabel & ~actual] = self.ag[ep[relabel & ~actual], future[relabel & ~actual]]
+            goals[actual] = self.g[other_ep[actual], other_t[actual]]
+        else:
+            goals[relabel] = self.ag[ep[relabel], future[relabel]]
         next_ag = self.ag[ep, t + 1]
         return {"obs": self.obs[ep, t], "next_obs": self.obs[ep, t + 1], "g": goals,
                 "actions": self.actions[ep, t],
@@ -282,7 +316,9 @@ class HERAgent:
         self.critic_optimizer = torch.optim.Adam(
             [p for q in self.critics for p in q.parameters()], lr=c.critic_lr, foreach=True)
         self.normalizer = Normalizer(INPUT_SIZE, clip=c.norm_clip)
-        self.buffer = HERBuffer(c.buffer_episodes, EPISODE_STEPS, c.replay_k)
+        self.buffer = HERBuffer(c.buffer_episodes, EPISODE_STEPS, c.replay_k,
+                                relabel=c.relabel, actual_fraction=c.actual_fraction,
+                                future_warmup=c.future_warmup)
         self.updates = 0
         self.num_timesteps = 0
         self.episodes = 0

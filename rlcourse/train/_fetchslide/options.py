@@ -9,6 +9,7 @@ from rlcourse.errors import UsageError
 HER_OPTIONS = {"td3": bool, "batch_size": int, "updates_per_cycle": int,
                "episodes_per_cycle": int, "buffer_episodes": int, "gamma": float,
                "polyak": float, "actor_lr": float, "critic_lr": float, "replay_k": int,
+               "relabel": str, "actual_fraction": float, "future_warmup": int,
                "random_eps": float, "noise_eps": float, "action_l2": float,
                "n_critics": int, "layer_norm": bool}
 ELITE_OPTIONS = {"trajectories": int, "elite_fraction": float, "random_iterations": int,
@@ -19,6 +20,13 @@ HER_RUN_OPTIONS = ("workers", "threads")
 ELITE_RUN_OPTIONS = ("iterations", "forget_on_resume", "keep_checkpoints")
 DEFAULT_ITERATIONS = 400            # the student report's N
 CHECKPOINT_MINUTES = 5.0
+CHOICES = {"relabel": ("future", "futureactual")}
+HELP = {"relabel": "HER's goal relabelling: future (default) or futureactual (also the "
+                   "desired goals of other stored episodes)",
+        "actual_fraction": "futureactual: the fraction of goals borrowed from other episodes "
+                           "(default 0.4)",
+        "future_warmup": "futureactual: relabel as 'future' until the buffer holds so many "
+                         "steps (default 25000)"}
 FLAGS = {"td3": "TD3: twin critics, target smoothing, delayed actor",
          "layer_norm": "layer normalisation in the critics",
          "sorted_buffer": "keep the elite buffer sorted by return, dropping the worst "
@@ -79,7 +87,8 @@ def _add_option(group, name, kind):
         group.add_argument(flag, action="store_const", const=True, default=None,
                            help=FLAGS.get(name))
     else:
-        group.add_argument(flag, type=kind, default=None)
+        group.add_argument(flag, type=kind, default=None, choices=CHOICES.get(name),
+                           help=HELP.get(name))
 
 
 def flag(name):
@@ -113,11 +122,13 @@ def validate(args):
         value = getattr(args, name, None)
         if value is not None and value <= 0:
             raise UsageError(f"{flag(name)} must be positive, got {value}")
+    if getattr(args, "future_warmup", None) is not None and args.future_warmup < 0:
+        raise UsageError(f"--future-warmup must be 0 or more steps, got {args.future_warmup}")
     for name in ("max_minutes", "checkpoint_minutes"):
         value = getattr(args, name, None)
         if value is not None and value <= 0:
             raise UsageError(f"{flag(name)} must be positive, got {value}")
-    for name in ("gamma", "polyak", "random_eps", "elite_fraction"):
+    for name in ("gamma", "polyak", "random_eps", "actual_fraction", "elite_fraction"):
         value = getattr(args, name, None)
         if value is not None and not 0.0 <= value <= 1.0:
             raise UsageError(f"{flag(name)} must lie in [0, 1], got {value}")
