@@ -1,7 +1,9 @@
 """The proxy between a check (grader's process) and the student's code (sandboxed process).
 
 Each test runs cells in a real student process (sandboxed when bubblewrap works here) and
-calls the student's functions from this process, as a check does.
+calls the student's functions from this process, as a check does: arguments go as data,
+environments and fixtures are built in the student process, results come back as data or
+as references to objects that stay there.
 """
 
 import gymnasium as gym
@@ -10,7 +12,9 @@ import pytest
 import torch
 
 from rlcourse.grading.core import Check
-from rlcourse.grading.rpc import StudentError
+from rlcourse.grading.client import StudentObject
+from rlcourse.grading.fixtures import Fixture
+from rlcourse.grading.protocol import StudentError
 from rlcourse.grading.runner import _Session, sandbox_status
 
 SANDBOXED = sandbox_status()[0]
@@ -65,7 +69,8 @@ def test_in_place_changes_come_back(student):
     Q, N, table, items = np.zeros(3), np.zeros(3), {}, [7]
     assert get("update")(Q, N, table, items) is None
     assert Q.tolist() == [0, 2, 0] and N.tolist() == [0, 1, 0]
-    assert table["new"] is Q and items == [7, 1]
+    # containers come back as data: the array in the dict is a copy, by value
+    assert table["new"].tolist() == [0, 2, 0] and items == [7, 1]
 
 
 def test_torch_gradients_flow_to_the_checks_tensors_and_modules(student):
@@ -101,31 +106,45 @@ def test_torch_gradients_flow_to_the_checks_tensors_and_modules(student):
     assert all(not torch.equal(b, p.detach()) for b, p in zip(before, net.parameters()))
 
 
-def test_a_module_returned_by_the_student_is_rebuilt_from_standard_layers(student):
+def test_a_module_returned_by_the_student_stays_there_with_its_state_sent(student):
     get, _ = student("import torch\nfrom rlcourse.deep.nets import mlp\n"
                      "def build():\n    torch.manual_seed(1)\n    return mlp([4, 8, 2])")
     net = get("build")()
-    assert isinstance(net, torch.nn.Sequential) and isinstance(net[0], torch.nn.Linear)
-    assert net(torch.zeros(3, 4)).shape == (3, 2)
+    assert isinstance(net, StudentObject) and net.is_module
+    assert net(torch.zeros(3, 4)).shape == (3, 2)             # computed in the student process
+    torch.manual_seed(1)
+    mine = torch.nn.Sequential(torch.nn.Linear(4, 8), torch.nn.ReLU(), torch.nn.Linear(8, 2))
+    for key, value in mine.state_dict().items():
+        assert torch.equal(net.state_dict()[key], value)     # its weights, by value
 
 
-def test_environments_go_by_spec_and_callbacks_run_here(student):
+def test_environments_and_fixtures_are_built_in_the_student_process(student):
     get, _ = student("def run(env, policy, seed):\n"
                      "    obs, _ = env.reset(seed=seed)\n    steps = 0\n"
                      "    while True:\n"
                      "        obs, r, term, trunc, _ = env.step(policy(obs))\n        steps += 1\n"
                      "        if term or trunc:\n            return steps, type(env).__name__")
-    calls = []
-
-    def policy(observation):
-        calls.append(observation)
-        return 0
-
+    policy = Fixture("table_policy", actions=[0])
     steps, kind = get("run")(gym.make("FrozenLake-v1", max_episode_steps=7), policy, 0)
-    assert steps == 7 and len(calls) == 7 and kind == "TimeLimit"
+    assert steps == 7 and kind == "TimeLimit" and policy.state == {"calls": 7}
 
 
-def test_other_objects_are_remote_handles(student):
+def test_a_check_cannot_hand_the_student_a_function_of_its_own(student):
+    get, _ = student("def run(policy):\n    return policy(0)")
+    with pytest.raises(TypeError, match="only data, environments and fixtures"):
+        get("run")(lambda s: 0)
+
+
+def test_a_fixture_carries_its_generator_from_call_to_call(student):
+    get, _ = student("def pulls(pull, n):\n    return [pull(0) for _ in range(n)]")
+    remote = Fixture("pull", probs=[0.5], seed=3)
+    got = get("pulls")(remote, 5) + get("pulls")(remote, 5)
+    rng = np.random.default_rng(3)
+    assert got == [int(rng.random() < 0.5) for _ in range(10)]
+    assert remote.state["log"] == [0] * 5
+
+
+def test_other_objects_are_references_to_the_student_process(student):
     get, _ = student("class Agent:\n    def __init__(self, n):\n        self.n = n\n"
                      "    def act(self, x):\n        return x + self.n\n"
                      "def make(n):\n    return Agent(n)")

@@ -242,7 +242,7 @@ def test_garbage_on_the_grader_socket_ends_only_this_notebook(tmp_path):
     path = with_cells(BLANK_00, tmp_path, "mallory_00_start_here.ipynb", SOCKET_GARBAGE)
     good = with_cells(BLANK_00, tmp_path, "alice_00_start_here.ipynb")
     report, other = grade_many([path, good], timeout=90, sandbox=SANDBOXED)
-    assert report["score"] == 0 and "broke its connection to the grader in code cell " \
+    assert report["score"] == 0 and "broke the grading protocol in code cell " \
         f"{appended_cell()}" in report["error"], report["error"]
     assert other["error"] is None  # a blank: zero, but graded normally
 

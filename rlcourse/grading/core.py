@@ -333,28 +333,26 @@ class Check:
 
     def outcome(self, obj):
         """``{"passed", "message", "blame"}``; blame is None, "student" or "check"."""
-        from rlcourse.grading.rpc import CallbackError, PeerDied, PeerTimeout, StudentError
+        from rlcourse.grading.client import StudentObject
+        from rlcourse.grading.fixtures import LocalObject
+        from rlcourse.grading.protocol import (ProtocolError, StudentError, StudentGone,
+                                               StudentTimeout)
 
+        if callable(obj) and not isinstance(obj, (StudentObject, LocalObject)):
+            obj = LocalObject(obj)
         try:
             self.function(obj)
-        except (PeerDied, PeerTimeout):
+        except (StudentGone, StudentTimeout, ProtocolError):
             raise
         except StudentError as error:
             info = error.info or {}
             if info.get("not_implemented"):
                 return _outcome(False, not_implemented_message(self.problem), "student")
             where = student_where(info)
-            if info.get("callback") is not None:
-                return _outcome(False, "the function the check gave your code raised "
-                                f"{info.get('type')}: {clean_message(info.get('message'))}"
-                                f"{where} when your code called it: check the arguments you "
-                                "pass to it", "student")
             return _outcome(False, f"your code raised {info.get('type')}: "
                             f"{_first_line(info.get('message'))}{where}", "student")
         except CheckFailed as failure:
             return _outcome(False, clean_message(str(failure)), "student")
-        except CallbackError as error:
-            return _outcome(False, str(error), "student")
         except NotImplementedError as error:
             frame = cell_frame(error.__traceback__)
             if frame is not None or _ipython() is None:

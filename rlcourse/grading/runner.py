@@ -10,8 +10,10 @@ For each submission, when its turn comes (never all at once in memory):
    code cells one by one (`rlcourse.grading.student`);
 4. run every check, visible and hidden, HERE, with the student's object replaced by a
    proxy: calling it runs the student's code in the student process on the arguments the
-   check chose (`rlcourse.grading.rpc`, `rlcourse.grading.wire`). Verdicts and points
-   are decided only in this process, which the submission never ran in.
+   check chose, sent as data, and brings back data (`rlcourse.grading.protocol`,
+   `rlcourse.grading.client`). Verdicts and points are decided only in this process,
+   which the submission never ran in and which never runs anything the student process
+   sends.
 
 `grade_many` grades a batch, in parallel with ``jobs`` > 1 (one worker process per job,
 forked from this one after the checks are imported, each with its own sandbox uid), and
@@ -31,7 +33,9 @@ import nbformat
 from rlcourse.grading import analysis, sandbox
 from rlcourse.grading import exercises as known_exercises
 from rlcourse.grading.core import clean_message
-from rlcourse.grading.rpc import PeerDied, PeerTimeout, StudentError
+from rlcourse.grading.protocol import ProtocolError, StudentError, StudentGone, StudentTimeout
+
+ENDED = (StudentGone, StudentTimeout, ProtocolError)   # the student process is done for
 
 EXPECTED_FAILURES = ("NotImplementedError", "CheckFailed", "NotImplementedYet")
 ENOSPC, EDQUOT, EFBIG, EAGAIN = 28, 122, 27, 11
@@ -200,7 +204,7 @@ def _run_checks(session, checks, report, library):
         if problem not in objects:
             try:
                 objects[problem] = session.lookup(problem.split(".", 1)[1])
-            except (PeerDied, PeerTimeout) as error:
+            except ENDED as error:
                 return session.failure(error, f"looking up `{problem.split('.', 1)[1]}`")
             except StudentError as error:
                 objects[problem] = f"the notebook's `{problem.split('.', 1)[1]}` could not be " \
@@ -218,15 +222,15 @@ def _run_checks(session, checks, report, library):
         obj, library_name = found
         if library_name:
             tripped.setdefault(problem, library_name)
-        session.library_calls.clear()
-        calls = session.peer.requests
+        session.connection.library_calls.clear()
+        calls = session.connection.requests
         try:
             outcome = check.outcome(obj)
-        except (PeerDied, PeerTimeout) as error:
+        except ENDED as error:
             return session.failure(error, f"the check {name}")
-        if session.library_calls:
-            tripped.setdefault(problem, sorted(session.library_calls)[0])
-        item["calls"] = session.peer.requests - calls  # round trips to the student process
+        if session.connection.library_calls:
+            tripped.setdefault(problem, sorted(session.connection.library_calls)[0])
+        item["calls"] = session.connection.requests - calls  # round trips to the student
         item["passed"] = bool(outcome["passed"])
         item["message"] = outcome["message"][:1000]
         if outcome["blame"] == "check":
@@ -271,38 +275,31 @@ class _Session:
 
     def __init__(self, cells, equivalents, *, timeout, memory_mb, sandboxed, slot,
                  processes, disk_mb):
-        from rlcourse.grading import rpc, wire
+        from rlcourse.grading import client, protocol
 
         self.cells, self.timeout, self.memory_mb = cells, timeout, memory_mb
         self.disk_mb = disk_mb
         self.cell_errors, self.cell_seconds, self.cell_cpu, self.where = [], 0.0, 0.0, ""
-        self.library_calls = set()
         self.process = sandbox.start(timeout=timeout, memory_mb=memory_mb,
-                                              processes=processes, disk_mb=disk_mb,
-                                              sandboxed=sandboxed, slot=slot)
-        self.peer = rpc.Peer(wire.Channel(self.process.sock), "grader")
-        self.peer.deadline = time.monotonic() + timeout
-        self.peer.on_reply = self._on_reply
+                                     processes=processes, disk_mb=disk_mb,
+                                     sandboxed=sandboxed, slot=slot)
+        self.connection = client.Connection(protocol.Channel(self.process.sock),
+                                            deadline=time.monotonic() + timeout)
         self.equivalents = {k: list(v) for k, v in equivalents.items()}
-
-    def _on_reply(self, message):
-        names = message.get("lib")
-        if isinstance(names, list):
-            self.library_calls.update(str(n)[:200] for n in names[:20])
 
     def run_cells(self):
         """Run the notebook's code cells; None, or the error that stopped them."""
         try:
-            self.peer.request("job", None, (self.cells, self.equivalents))
-        except (PeerDied, PeerTimeout) as error:
+            self.connection.request("job", (self.cells, self.equivalents))
+        except ENDED as error:
             return self.failure(error, "while starting Python")
         except StudentError as error:
             return f"the grading process could not start: {error}"
         for index in range(len(self.cells)):
             self.where = f"in code cell {index + 1}"
             try:
-                outcome = self.peer.request("run_cell", None, (index,))
-            except (PeerDied, PeerTimeout) as error:
+                outcome = self.connection.request("run_cell", index)
+            except ENDED as error:
                 return self.failure(error, self.where)
             except StudentError as error:  # the cell runner itself broke
                 self.cell_errors.append({"index": index, "type": "RuntimeError",
@@ -310,8 +307,8 @@ class _Session:
                 continue
             if not isinstance(outcome, dict):
                 return "the grading process sent a malformed answer"
-            self.cell_seconds += float(outcome.get("seconds", 0.0) or 0.0)
-            self.cell_cpu += float(outcome.get("cpu", 0.0) or 0.0)
+            self.cell_seconds += _seconds(outcome.get("seconds"))
+            self.cell_cpu += _seconds(outcome.get("cpu"))
             error = outcome.get("error")
             if isinstance(error, dict):
                 self.cell_errors.append({
@@ -325,24 +322,31 @@ class _Session:
     def student_cpu(self):
         """CPU seconds the student process has used (as it says), or None."""
         try:
-            stats = self.peer.request("stats", None, ())
-            return round(float(stats["cpu"]), 4)
+            return round(_seconds(self.connection.request("stats")["cpu"]), 4)
         except Exception:  # noqa: BLE001  (only a measurement)
             return None
 
     def lookup(self, name):
         """``(object, library name or None)`` from the notebook's namespace, or None."""
-        found = self.peer.request("lookup", None, (name,))
-        if not isinstance(found, dict) or found.get("missing"):
+        from rlcourse.grading.client import wrap
+
+        found = self.connection.request("lookup", name)
+        if type(found) is not dict or found.get("missing") is True:
             return None
         library = found.get("library")
-        return found.get("value"), (library if isinstance(library, str) else None)
+        return wrap(self.connection, found.get("value")), \
+            (library[:200] if type(library) is str else None)
 
     def failure(self, error, where):
         where = where if where.startswith(("in ", "while")) else f"while running {where}"
-        if isinstance(error, PeerTimeout):
+        if isinstance(error, StudentTimeout):
             self.process.kill()
             return f"timed out after {self.timeout:g} s {where}"
+        if isinstance(error, ProtocolError):
+            self.process.kill()
+            return (f"the notebook broke the grading protocol {where} ({error}): it sent the "
+                    "grader something other than the answer to its question; it gets no "
+                    "marks for what was not checked")
         time.sleep(0.05)  # let the watchdog or the exit status settle
         if self.process.memory_exceeded:
             return (f"ran out of memory: its processes together used more than "
@@ -359,12 +363,17 @@ class _Session:
     def close(self):
         try:
             if self.process.poll() is None:
-                self.peer.channel.send({"op": "bye", "t": None,
-                                        "a": {"$": "tuple", "v": [{"$": "tuple", "v": []},
-                                                                  {"$": "tuple", "v": []}]}})
+                self.connection.channel.send({"op": "bye", "n": 0, "a": None})
         except OSError:
             pass
         self.process.close()
+
+
+def _seconds(value):
+    """A duration the student process reported, as a float (0 for anything else)."""
+    if type(value) not in (int, float) or not 0 <= value < 1e7:
+        return 0.0
+    return float(value)
 
 
 def _first_line(text, limit=200):

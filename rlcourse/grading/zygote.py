@@ -83,7 +83,7 @@ def main():
     import numpy  # noqa: F401
     from IPython.core.interactiveshell import InteractiveShell  # noqa: F401
 
-    from rlcourse.grading import core, rpc, student, wire  # noqa: F401
+    from rlcourse.grading import core, fixtures, protocol, student  # noqa: F401
 
     _prctl(PR_SET_DUMPABLE, 0)
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # children are reaped at once

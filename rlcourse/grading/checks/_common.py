@@ -56,25 +56,40 @@ def expect_stopped_by_theta(values, target, name, gamma, theta):
            "of a sweep is below theta")
 
 
+def lockstep_episodes(make_env, seeds, act):
+    """Run one episode from each reset seed, all in lockstep: ``act(observations)`` gets
+    the observations of the episodes still running (a list) and returns their actions,
+    so a network in the student's process is asked once per step, not once per episode
+    and step. Returns each episode's total reward and last ``info``."""
+    envs = [make_env() for _ in seeds]
+    observations = [env.reset(seed=int(seed))[0] for env, seed in zip(envs, seeds)]
+    totals, infos = [0.0] * len(envs), [{}] * len(envs)
+    running = list(range(len(envs)))
+    while running:
+        actions = act([observations[i] for i in running])
+        still = []
+        for i, action in zip(running, actions):
+            observations[i], reward, terminated, truncated, infos[i] = envs[i].step(action)
+            totals[i] += float(reward)
+            if not (terminated or truncated):
+                still.append(i)
+        running = still
+    return np.array(totals), infos
+
+
 def greedy_cartpole_returns(policy, seeds):
     """Returns of the policy's most probable actions on CartPole-v1 from each reset seed."""
     import gymnasium as gym
     import torch
 
-    env = gym.make("CartPole-v1")
-    out = []
-    for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        total, done = 0.0, False
-        while not done:
-            with torch.no_grad():
-                logits = policy(torch.as_tensor(np.asarray(obs, np.float32)[None]))
-            action = int(np.asarray(logits.detach(), dtype=float).reshape(-1).argmax())
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += reward
-            done = terminated or truncated
-        out.append(total)
-    return np.array(out)
+    def act(observations):
+        x = torch.as_tensor(np.asarray(observations, np.float32))
+        with torch.no_grad():
+            logits = policy(x)
+        logits = np.asarray(logits.detach(), dtype=float).reshape(len(observations), -1)
+        return [int(row.argmax()) for row in logits]
+
+    return lockstep_episodes(lambda: gym.make("CartPole-v1"), seeds, act)[0]
 
 
 def returned_pair(result, what, function, first, second):
@@ -90,9 +105,13 @@ def returned_network(result, what, function, first, second, network):
     (`network` says which, in the exercise's words)."""
     import torch
 
+    from rlcourse.grading.client import StudentObject
+
     net, values = returned_pair(result, what, function, first, second)
-    expect(isinstance(net, torch.nn.Module), f"{what}: the first thing returned should be "
-           f"{network}, got {type(net).__name__}")
+    is_module = isinstance(net, torch.nn.Module) or \
+        (isinstance(net, StudentObject) and net.is_module)
+    kind = net.type_name if isinstance(net, StudentObject) else type(net).__name__
+    expect(is_module, f"{what}: the first thing returned should be {network}, got {kind}")
     return net, values
 
 

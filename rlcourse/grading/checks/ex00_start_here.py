@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 from rlcourse.grading.core import Exercise, expect
+from rlcourse.grading.fixtures import Fixture
 from rlcourse.mdp import from_gymnasium
 
 EXERCISE = Exercise("00_start_here", "The agent-environment loop")
@@ -43,7 +44,14 @@ def _num(x):
 
 # --- run_episode ------------------------------------------------------------------------------
 
+def _policy(actions=None, mapping=None):
+    """``policy(s) = actions[s % len(actions)]`` (or ``mapping[s]``), built in the student's
+    process."""
+    return Fixture("table_policy", actions=actions, mapping=mapping)
+
+
 def _reference(env, policy, seed):
+    policy = policy.local()
     observation, _ = env.reset(seed=seed)
     total, steps = 0.0, 0
     while True:
@@ -84,13 +92,13 @@ def _lake():
 def reaches_the_goal_on_a_fixed_path(run_episode):
     """the path DOWN, DOWN, RIGHT, RIGHT, DOWN, RIGHT reaches the goal"""
     path = {0: 1, 4: 1, 8: 2, 9: 2, 10: 1, 14: 2}
-    _compare(run_episode, _lake, lambda s: path[int(s)], 0, "FrozenLake 4x4, fixed path")
+    _compare(run_episode, _lake, _policy(mapping=path), 0, "FrozenLake 4x4, fixed path")
 
 
 @EXERCISE.check("00.run_episode", points=1)
 def stops_at_the_time_limit(run_episode):
     """walking into the wall forever ends by truncation after 100 steps"""
-    _compare(run_episode, _lake, lambda s: 0, 0, "FrozenLake 4x4, always LEFT")
+    _compare(run_episode, _lake, _policy([0]), 0, "FrozenLake 4x4, always LEFT")
 
 
 @EXERCISE.check("00.run_episode", points=1)
@@ -99,7 +107,7 @@ def adds_up_every_reward(run_episode):
     def cliff():
         return gym.make("CliffWalking-v1", max_episode_steps=15)
 
-    _compare(run_episode, cliff, lambda s: [0, 2, 2, 1][int(s) % 4], 0,
+    _compare(run_episode, cliff, _policy([0, 2, 2, 1]), 0,
              "CliffWalking with a 15-step limit")
 
 
@@ -110,13 +118,13 @@ def uses_the_seed(run_episode):
         return gym.make("FrozenLake-v1", is_slippery=True)
 
     def first_steps(seed):
-        return _episode(run_episode, slippery(), lambda s: 1, seed, "slippery FrozenLake")[:2]
+        return _episode(run_episode, slippery(), _policy([1]), seed, "slippery FrozenLake")[:2]
 
     seeds = range(3, 9)
     expect([first_steps(seed) for seed in seeds] == [first_steps(seed) for seed in seeds],
            "two runs with the same seeds (3 to 8) gave different episodes: call "
            "env.reset(seed=seed)")
-    _compare(run_episode, slippery, lambda s: 2, 7, "slippery FrozenLake, seed 7")
+    _compare(run_episode, slippery, _policy([2]), 7, "slippery FrozenLake, seed 7")
 
 
 @EXERCISE.check("00.run_episode", points=2, hidden=True)
@@ -125,9 +133,9 @@ def works_on_other_environments(run_episode):
     def cliff():
         return gym.make("CliffWalking-v1", max_episode_steps=30)
 
-    _compare(run_episode, cliff, lambda s: [0, 1, 1, 2][int(s) % 4], 1, "CliffWalking")
+    _compare(run_episode, cliff, _policy([0, 1, 1, 2]), 1, "CliffWalking")
     _compare(run_episode, lambda: gym.make("FrozenLake-v1", map_name="8x8"),
-             lambda s: int(s) % 4, 11, "FrozenLake 8x8, slippery")
+             _policy([0, 1, 2, 3]), 11, "FrozenLake 8x8, slippery")
 
 
 # --- random_agent: the experiment --------------------------------------------------------------

@@ -28,6 +28,7 @@ import numpy as np
 
 from rlcourse import bandits
 from rlcourse.grading.core import Exercise, expect, expect_close
+from rlcourse.grading.fixtures import Fixture
 
 EXERCISE = Exercise("01_bandits", "Multi-armed bandits")
 EXERCISE.library_equivalents("01.epsilon_greedy", "rlcourse.policies.epsilon_greedy",
@@ -306,7 +307,7 @@ def _thompson_shares(thompson_step, alpha, beta, n, seed, what):
     counts = np.zeros(len(alpha), dtype=int)
     for _ in range(n):
         arm, _ = _step(thompson_step, np.array(alpha, dtype=float), np.array(beta, dtype=float),
-                       lambda a: 1, rng, what)
+                       Fixture("pull", reward=1), rng, what)
         counts[arm] += 1
     return counts / n
 
@@ -343,14 +344,10 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
     """a reward of 1 adds 1 to the chosen arm's alpha, a reward of 0 adds 1 to its beta"""
     for reward in (1, 0):
         alpha, beta = np.ones(4), np.ones(4)
-        pulled = []
-
-        def pull(arm):
-            pulled.append(arm)
-            return reward
-
+        pull = Fixture("pull", reward=reward)
         what = f"alpha = beta = [1, 1, 1, 1], the pull pays {reward}"
         arm, returned = _step(thompson_step, alpha, beta, pull, np.random.default_rng(42), what)
+        pulled = pull.state.get("log", [])
         expect(pulled == [arm], f"{what}: call pull(arm) exactly once with the arm you return; "
                f"you returned arm {arm} and pulled {pulled}")
         expect(returned == reward, f"{what}: return the reward pull gave ({reward}), "
@@ -383,7 +380,8 @@ def thompson_uses_the_generator_it_is_given(thompson_step):
     """the draws come from rng, so the same seed gives the same arms"""
     def arms(rng):
         return [_step(thompson_step, np.array([2.0, 2.0, 2.0]), np.array([2.0, 2.0, 2.0]),
-                      lambda a: 1, rng, "alpha = beta = [2, 2, 2]")[0] for _ in range(15)]
+                      Fixture("pull", reward=1), rng, "alpha = beta = [2, 2, 2]")[0]
+                for _ in range(15)]
 
     _expect_seeded(arms, 44, "15 steps", "draw theta with rng.beta(alpha, beta), not "
                    "np.random.beta")
@@ -399,12 +397,11 @@ def uniform_priors_and_learning_a_bandit(thompson_step):
            f"with uniform Beta(1, 1) priors every one of 5 arms should be chosen about 0.2 of "
            f"the time; your shares over {n} steps were {np.round(share, 3).tolist()}")
     probs = np.array([0.05, 0.2, 0.9, 0.3])
-    bandit_rng, rng = np.random.default_rng(52), np.random.default_rng(53)
+    pull, rng = Fixture("pull", probs=probs.tolist(), seed=52), np.random.default_rng(53)
     alpha, beta = np.ones(4), np.ones(4)
     steps = 120
     for _ in range(steps):
-        _step(thompson_step, alpha, beta, lambda a: int(bandit_rng.random() < probs[a]), rng,
-              "Bernoulli arms p = [0.05, 0.2, 0.9, 0.3]")
+        _step(thompson_step, alpha, beta, pull, rng, "Bernoulli arms p = [0.05, 0.2, 0.9, 0.3]")
     pulls = alpha + beta - 2
     expect(pulls.sum() == steps, f"after {steps} steps alpha + beta should have grown by "
            f"{steps} in total, but grew by {pulls.sum():g}")

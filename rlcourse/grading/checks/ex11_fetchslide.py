@@ -20,7 +20,7 @@ The student writes
 import numpy as np
 
 from rlcourse.grading.core import Exercise, expect, expect_close
-from rlcourse.grading.checks._common import as_numbers, returned_network
+from rlcourse.grading.checks._common import as_numbers, lockstep_episodes, returned_network
 
 EXERCISE = Exercise("11_fetchslide", "Hindsight relabelling, the DDPG losses, DDPG+HER")
 EXERCISE.library_equivalents("11.her_future", "rlcourse.deep.her.relabel_future",
@@ -243,19 +243,16 @@ def _success_rate(actor, seeds):
     import rlcourse.envs  # noqa: F401
 
     torch = _torch()
-    env = gym.make("rlcourse/PointGoal-v0")
-    reached = []
-    for seed in seeds:
-        o, _ = env.reset(seed=int(seed))
-        done = False
-        while not done:
-            x = np.concatenate([o["observation"], o["desired_goal"]]).astype(np.float32)
-            with torch.no_grad():
-                a = np.asarray(actor(torch.as_tensor(x[None])).detach(), np.float32).reshape(-1)
-            o, _, terminated, truncated, info = env.step(a)
-            done = terminated or truncated
-        reached.append(info["is_success"])
-    return float(np.mean(reached))
+
+    def act(observations):
+        x = np.stack([np.concatenate([o["observation"], o["desired_goal"]])
+                      for o in observations]).astype(np.float32)
+        with torch.no_grad():
+            a = np.asarray(actor(torch.as_tensor(x)).detach(), np.float32)
+        return list(a.reshape(len(observations), -1))
+
+    _, infos = lockstep_episodes(lambda: gym.make("rlcourse/PointGoal-v0"), seeds, act)
+    return float(np.mean([info["is_success"] for info in infos]))
 
 
 def _check_training(train_her, seed, test_seeds, what):
