@@ -223,7 +223,6 @@ class OneStepActorCritic(ActorCriticAgent):
         """Run the box for `total_timesteps` environment steps; returns self."""
         if int(total_timesteps) < 1:
             raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps}")
-        torch.set_num_threads(1)
         actor_opt, critic_opt = self.optimizers
         if self._obs is None:
             self._obs, _ = self.env.reset(seed=self.seed)
@@ -367,7 +366,6 @@ class A2C(ActorCriticAgent):
             raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps}")
         if isinstance(self.env, SpacesOnly):
             self.env.reset()
-        torch.set_num_threads(1)
         (optimizer,) = self.optimizers
         if self._obs is None:
             self._obs, _ = self.env.reset(seed=self.seed)

@@ -28,11 +28,10 @@ dqn-cartpole`` does), though, as is usual for DQN on CartPole, it can fall back 
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from gymnasium import spaces
 
 from rlcourse import validate
-from rlcourse.deep.backprop import (MLPAdam, forward, linear_layers, loss_and_gradient,
-                                    update_mode)
 from rlcourse.deep.common import encode, feature_size, is_single, make_env, rebuild
 from rlcourse.deep.nets import load_checkpoint, mlp, save_checkpoint, seed_everything
 from rlcourse.policies import epsilon_greedy, linear_schedule
@@ -202,12 +201,9 @@ class DQN:
         self.q_target = mlp(sizes)
         self.q_target.load_state_dict(self.q_net.state_dict())
         self.q_target.requires_grad_(False)
-        # Adam with the gradient computed by hand (deep/backprop.py): autograd's and
-        # torch.optim's numbers bit for bit, in a third of the time for so small a network
-        self.optimizer = MLPAdam(self.q_net, lr=learning_rate, max_grad_norm=max_grad_norm)
-        # Q_bar's layers, for forward passes without the module calls around them (Q's are
-        # the optimizer's: self.optimizer.layers)
-        self._target_layers = linear_layers(self.q_target)
+        # foreach: one fused update for all parameter tensors instead of a loop over them
+        self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=learning_rate,
+                                          foreach=True)
         self.replay = ReplayBuffer(buffer_size, self.obs_size, rng=self.rng)
         self.num_timesteps = 0       # environment steps taken in all calls to learn
         self.num_updates = 0         # gradient steps taken
@@ -243,41 +239,41 @@ class DQN:
     # -- learning -----------------------------------------------------------------------
 
     def _train(self):
-        """`gradient_steps` updates of Q on replayed mini-batches.
-
-        Each is step 3 of the class docstring: the targets from Q_bar (and Q for Double DQN)
-        at s', then Q(s, a) keeping the activations, the Huber loss and its gradient with
-        respect to Q(s, a), which `MLPAdam.step` backpropagates through the network before
-        clipping and Adam (what ``loss.backward()``, ``clip_grad_norm_`` and
-        ``optimizer.step()`` would do, with the same numbers: deep/backprop.py).
+        """`gradient_steps` updates of Q on replayed mini-batches (step 3 of the class
+        docstring), in CleanRL's shape: the targets from Q_bar (and Q for Double DQN) at s'
+        without gradients, the Huber loss between Q(s, a) and them, ``loss.backward()``,
+        the gradient's norm clipped, one Adam step.
 
         Returns the mean loss and the mean Q(s, a) of the batches before their updates
         (what the network predicts for the replayed pairs: the diagnosis of diverging
         values in unit 09 watches it).
         """
         total, q_total = 0.0, 0.0
-        with update_mode():                   # no autograd, denormals flushed (same weights)
-            for _ in range(self.gradient_steps):
-                batch = self.replay.sample(self.batch_size)
-                obs = torch.from_numpy(batch["obs"])
-                next_obs = torch.from_numpy(batch["next_obs"])
-                actions = torch.from_numpy(batch["actions"]).unsqueeze(1)
-                rewards = torch.from_numpy(batch["rewards"])
-                terminated = torch.from_numpy(batch["terminated"])
-                next_q_target = forward(self._target_layers, next_obs)
-                next_online = forward(self.optimizer.layers, next_obs) if self.double_q else None
+        for _ in range(self.gradient_steps):
+            batch = self.replay.sample(self.batch_size)
+            obs = torch.from_numpy(batch["obs"])
+            next_obs = torch.from_numpy(batch["next_obs"])
+            actions = torch.from_numpy(batch["actions"]).unsqueeze(1)
+            rewards = torch.from_numpy(batch["rewards"])
+            terminated = torch.from_numpy(batch["terminated"])
+            with torch.no_grad():
+                next_q_target = self.q_target(next_obs)
+                next_online = self.q_net(next_obs) if self.double_q else None
                 targets = dqn_targets(rewards, next_q_target, terminated, self.gamma,
                                       next_online)
-                q_all, activations = self.optimizer.forward(obs)      # Q(s, .) for the batch
-                q = q_all.gather(1, actions).squeeze(1)                # Q(s, a)
-                loss, dloss_dq = loss_and_gradient(q, targets, self.loss)
-                # backpropagate (only Q(s, a) gets a gradient), clip its norm, one Adam step
-                grad_q_all = torch.zeros_like(q_all).scatter_add_(1, actions,
-                                                                  dloss_dq.unsqueeze(1))
-                self.optimizer.step(grad_q_all, activations)
-                self.num_updates += 1
-                total += loss.item()
-                q_total += q.mean().item()
+            q = self.q_net(obs).gather(1, actions).squeeze(1)            # Q(s, a)
+            if self.loss == "huber":
+                loss = F.smooth_l1_loss(q, targets)
+            else:
+                loss = F.mse_loss(q, targets)
+            self.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.max_grad_norm,
+                                           foreach=True)
+            self.optimizer.step()
+            self.num_updates += 1
+            total += loss.item()
+            q_total += q.mean().item()
         return total / self.gradient_steps, q_total / self.gradient_steps
 
     def _update_target(self):
@@ -300,7 +296,6 @@ class DQN:
         """
         if int(total_timesteps) < 1:
             raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps}")
-        torch.set_num_threads(1)
         env = self.env
         if reset_num_timesteps:
             self.num_timesteps = 0
@@ -317,7 +312,8 @@ class DQN:
         for _ in progress(range(int(total_timesteps)), desc="DQN", **bar):
             step = self.num_timesteps - start
             self.exploration_rate = epsilon(step)
-            q = forward(self.optimizer.layers, torch.from_numpy(obs_features[None]))[0].numpy()
+            with torch.no_grad():
+                q = self.q_net(torch.from_numpy(obs_features[None]))[0].numpy()
             action = epsilon_greedy(q, self.exploration_rate, self.rng, ties="first")
             next_obs, reward, terminated, truncated, _ = env.step(action)
             next_features = encode(self.observation_space, next_obs)[0]
