@@ -113,10 +113,11 @@ def test_bench_prints_one_json_line(tmp_path, capsys):
 def test_speed_bench_times_each_part_of_a_training_cycle():
     from rlcourse.bench import fetchslide_speed
 
-    parts = fetchslide_speed.time_parts(repeats=2)
+    parts = fetchslide_speed.time_parts(repeats=2, tiny=True)
     assert set(parts) == {"ddpg_update_ms_1_threads", "ddpg_update_ms_2_threads",
-                          "td3_update_ms_1_threads", "td3_update_ms_2_threads",
-                          "collect_ms_per_episode"}
+                          "ddpg_actor_delay_2_update_ms_1_threads", "collect_ms_per_episode",
+                          "checkpoint_buffer_episodes", "checkpoint_new_episodes",
+                          "checkpoint_whole_buffer_ms", "checkpoint_chunk_ms"}
     assert all(value > 0 for value in parts.values())
 
 

@@ -174,10 +174,10 @@ def test_ctrl_c_saves_and_exits_130_without_a_traceback(tmp_path, monkeypatch, c
 def test_the_collector_ignores_ctrl_c_so_only_the_trainer_reports_it():
     import inspect
 
-    from rlcourse.deep import her
+    from rlcourse.train._fetchslide import collect
 
     # the collecting process is a child in the same process group: Ctrl-C reaches it too
-    source = inspect.getsource(her._collector_main)
+    source = inspect.getsource(collect._collector_main)
     assert "signal.SIGINT, signal.SIG_IGN" in source
 
 
@@ -197,8 +197,9 @@ def test_leftover_temporary_files_are_removed_on_start(tmp_path, capsys):
 @pytest.mark.parametrize("algo, wrong", [
     ("her", ["--lr", 5]), ("her", ["--trajectories", 7]), ("her", ["--sorted-buffer"]),
     ("her", ["--iterations", 3]), ("her", ["--forget-on-resume"]),
-    ("elite", ["--batch-size", 64]), ("elite", ["--td3"]), ("elite", ["--workers", 1]),
-    ("elite", ["--n-critics", 3])])
+    ("elite", ["--batch-size", 64]), ("elite", ["--actor-delay", 2]), ("elite", ["--workers", 1]),
+    ("elite", ["--eval-in-collector"]), ("elite", ["--no-buffer-chunks"]),
+    ("elite", ["--relabel", "futureactual"])])
 def test_the_other_algorithms_options_are_refused(tmp_path, capsys, algo, wrong):
     assert train("--algo", algo, "--out", tmp_path / "x", "--steps", 100, *wrong) == 2
     err = capsys.readouterr().err
@@ -259,9 +260,9 @@ def test_an_out_that_is_a_file_is_refused(tmp_path, capsys):
 
 
 def test_the_collector_dying_saves_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
-    from rlcourse.deep import her
+    from rlcourse.train._fetchslide import collect
 
-    class Dies(her.InlineCollector):
+    class Dies(collect.InlineCollector):
         calls = 0
 
         def result(self):
@@ -270,7 +271,7 @@ def test_the_collector_dying_saves_and_says_how_to_resume(tmp_path, capsys, monk
                 raise EOFError
             return super().result()
 
-    monkeypatch.setattr(her, "make_collector", lambda workers, n: Dies(n))
+    monkeypatch.setattr(collect, "make_collector", lambda workers, n: Dies(n))
     out = tmp_path / "run"
     assert train("--algo", "her", "--out", out, *TINY_HER) == 2
     assert "collecting process died at 100 steps" in capsys.readouterr().err
@@ -378,14 +379,17 @@ def test_her_arms_are_options_that_a_resume_keeps(tmp_path, capsys):
     words = ["--algo", "her", "--out", out, "--workers", 0, "--eval-every", 100,
              "--eval-episodes", 1, "--batch-size", 8, "--updates-per-cycle", 1,
              "--buffer-episodes", 4]
-    assert train(*words, "--steps", 100, "--n-critics", 3, "--layer-norm", "--gamma", 0.95) == 0
+    assert train(*words, "--steps", 100, "--actor-delay", 2, "--relabel", "futureactual",
+                 "--gamma", 0.95) == 0
     state = load_file(out / "checkpoint.pt")
-    assert (state["config"]["n_critics"], state["config"]["layer_norm"],
-            state["config"]["gamma"]) == (3, True, 0.95)
-    assert {"critic3", "critic3_target"} <= set(state["agent"])
+    assert (state["config"]["actor_delay"], state["config"]["relabel"],
+            state["config"]["gamma"]) == (2, "futureactual", 0.95)
+    argv = state["commands"][0]["argv"]
+    assert {(argv[i], argv[i + 1]) for i in range(len(argv) - 1)} >= {
+        ("--actor-delay", "2"), ("--relabel", "futureactual"), ("--gamma", "0.95")}
     assert train("--algo", "her", "--out", out, "--resume", "--steps", 200,
-                 "--n-critics", 2) == 2
-    assert "--n-critics 2 (checkpoint: 3)" in capsys.readouterr().err
+                 "--actor-delay", 3) == 2
+    assert "--actor-delay 3 (checkpoint: 2)" in capsys.readouterr().err
     assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
     assert load_file(out / "checkpoint.pt")["steps"] == 200
 
@@ -525,3 +529,213 @@ def test_an_export_refuses_the_options_it_would_ignore(her_run, straight_elite_r
                      "--arm", "arm", "--episodes", "1", "--seed", "4"]) == 0
         assert load_policy(dest / "policy.pt").info["steps"] == json.loads(
             (dest / "arm.json").read_text())["policy_steps"]
+
+
+# --- the HER options come from HERConfig ------------------------------------------------------
+
+def her_hyperparameter_actions():
+    import argparse
+
+    from rlcourse.train._fetchslide import options
+
+    parser = argparse.ArgumentParser()
+    options.add_arguments(parser)
+    group = next(g for g in parser._action_groups if g.title.startswith("her hyperparameters"))
+    return {a.dest: a for a in group._group_actions}
+
+
+def test_every_herconfig_field_is_an_option_and_every_her_option_a_field():
+    from dataclasses import fields
+
+    from rlcourse.deep.ddpg import HERConfig
+    from rlcourse.train._fetchslide import options
+
+    actions = her_hyperparameter_actions()
+    assert list(actions) == [f.name for f in fields(HERConfig)] == list(options.her_options())
+    for f in fields(HERConfig):
+        action = actions[f.name]
+        assert action.option_strings == ["--" + f.name.replace("_", "-")]
+        assert action.type is f.type and action.default is None
+        assert action.help.replace("%%", "%") == f"{f.metadata['help']} (default {f.default})"
+    assert actions["relabel"].choices == ("future", "futureactual")
+    # the removed options are gone from the command line
+    assert not {"td3", "n_critics", "layer_norm", "policy_delay"} & set(actions)
+
+
+def test_the_generated_options_are_checked_and_recorded(tmp_path, capsys):
+    for words, message in [(["--actor-delay", 0], "--actor-delay must be positive, got 0"),
+                           (["--random-eps", 2], "--random-eps must lie in [0, 1]"),
+                           (["--future-warmup", -1], "--future-warmup must be 0 or more"),
+                           (["--relabel", "final"], "invalid choice: 'final'"),
+                           (["--td3"], "unrecognized arguments: --td3")]:
+        assert train("--algo", "her", "--out", tmp_path / "x", "--steps", 100, *words) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    from rlcourse.cli import build_parser
+    from rlcourse.train._fetchslide import options
+
+    words = ["train", "fetchslide", "--algo", "her", "--steps", "100", "--out", "/tmp/r",
+             "--workers", "0", "--eval-in-collector", "--no-buffer-chunks", "--hidden", "64",
+             "--actor-delay", "2", "--noise-eps", "0.1"]
+    args = build_parser(words).parse_args(words)
+    recorded = options.command_line(args)
+    assert recorded[:3] == ["rlcourse", "train", "fetchslide"]
+    again = build_parser(["train", *recorded[2:]]).parse_args(["train", *recorded[2:]])
+    assert vars(again) == vars(args)
+
+
+def old_checkpoint(folder, **config):
+    """Make the checkpoint in `folder` look as the earlier code wrote it: the removed
+    options in its config dicts (`config` overriding their defaults)."""
+    import torch
+
+    from rlcourse.fetchslide import save_file
+
+    state = torch.load(folder / "checkpoint.pt", weights_only=True)
+    old = {"td3": False, "n_critics": 1, "layer_norm": False, "target_noise": 0.2,
+           "target_noise_clip": 0.5, "policy_delay": 2, **config}
+    state["config"] = {**state["config"], **old}
+    state["agent"]["config"] = {**state["agent"]["config"], **old}
+    del state["agent"]["buffer"]["stored"]
+    save_file(folder / "checkpoint.pt", **state)
+
+
+def test_a_checkpoint_of_the_earlier_trainer_resumes_unless_it_used_a_removed_option(
+        her_run, tmp_path, capsys):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(her_run, old)
+    old_checkpoint(old)
+    assert train("--algo", "her", "--out", old, "--resume", "--steps", 300) == 0
+    state = load_file(old / "checkpoint.pt")
+    assert state["steps"] == 300 and "td3" not in state["config"]
+    assert state["agent"]["buffer"]["stored"] == 6
+    td3 = tmp_path / "td3"
+    shutil.copytree(her_run, td3)
+    old_checkpoint(td3, td3=True)
+    before = (td3 / "checkpoint.pt").read_bytes()
+    capsys.readouterr()
+    assert train("--algo", "her", "--out", td3, "--resume", "--steps", 300) == 2
+    err = capsys.readouterr().err
+    assert "was trained with td3=True" in err and "removed" in err
+    assert (td3 / "checkpoint.pt").read_bytes() == before
+
+
+# --- speed levers -----------------------------------------------------------------------------
+
+def eval_rows(out, without=("train_seconds", "cpu_seconds")):
+    return [{k: v for k, v in r.items() if k not in without} for r in rows(out / "eval.csv")]
+
+
+def test_evaluating_in_the_collector_logs_the_same_rows_as_evaluating_inline(tmp_path):
+    import torch
+
+    words = ["--algo", "her", "--seed", 2, "--steps", 300, "--workers", 1, "--eval-every", 100,
+             "--eval-episodes", 12, "--batch-size", 16, "--updates-per-cycle", 2,
+             "--buffer-episodes", 10]
+    inline, collector = tmp_path / "inline", tmp_path / "collector"
+    assert train(*words, "--out", inline) == 0
+    assert train(*words, "--out", collector, "--eval-in-collector") == 0
+    assert [r["steps"] for r in eval_rows(inline)] == ["100", "200", "300"]
+    assert eval_rows(collector) == eval_rows(inline)
+    # the snapshots hold the weights each evaluation was asked for
+    for name in ("policy_000000100.pt", "policy_000000300.pt"):
+        a = torch.load(inline / "snapshots" / name, weights_only=True)
+        b = torch.load(collector / "snapshots" / name, weights_only=True)
+        assert a["eval_success"] == b["eval_success"] and a["steps"] == b["steps"]
+        for key, value in a["actor"].items():
+            assert torch.equal(value, b["actor"][key])
+    state = load_file(collector / "checkpoint.pt")
+    assert state["settings"]["eval_in_collector"] is True
+    assert state["commands"][0]["argv"][-1] == "--eval-in-collector"
+
+
+CHUNKED = ["--algo", "her", "--seed", 1, "--workers", 0, "--eval-every", 200,
+           "--eval-episodes", 1, "--batch-size", 8, "--updates-per-cycle", 1,
+           "--buffer-episodes", 3, "--checkpoint-minutes", 1e-9]     # a checkpoint each cycle
+
+
+def buffer_of(out):
+    """The replay buffer the checkpoint in `out` restores, whichever way it is stored."""
+    from rlcourse.deep.her import HERBuffer
+    from rlcourse.train._fetchslide import bufferfiles
+
+    agent = load_file(out / "checkpoint.pt")["agent"]
+    buffer = HERBuffer(3)
+    if "buffer_chunks" in agent:
+        assert "buffer" not in agent
+        bufferfiles.load_chunks(out, buffer, agent["buffer_chunks"])
+    else:
+        buffer.load_state_dict(agent["buffer"])
+    return buffer
+
+
+def assert_same_runs(a, b):
+    x, y = buffer_of(a), buffer_of(b)
+    assert (x.size, x.next, x.stored) == (y.size, y.next, y.stored)
+    for key in x.ARRAYS:
+        np.testing.assert_array_equal(getattr(x, key), getattr(y, key))
+    actor_a = load_file(a / "checkpoint.pt")["agent"]["actor"]
+    actor_b = load_file(b / "checkpoint.pt")["agent"]["actor"]
+    for key, value in actor_a.items():
+        np.testing.assert_array_equal(value.numpy(), actor_b[key].numpy())
+    assert eval_rows(a) == eval_rows(b)
+
+
+def test_chunked_checkpoints_restore_the_same_buffer_as_whole_ones(tmp_path):
+    import shutil
+
+    full, chunked = tmp_path / "full", tmp_path / "chunked"
+    assert train(*CHUNKED, "--steps", 400, "--out", full) == 0
+    assert train(*CHUNKED, "--steps", 400, "--out", chunked, "--buffer-chunks") == 0
+    # 8 episodes through a ring of 3: the chunk files still needed, and only those
+    manifest = load_file(chunked / "checkpoint.pt")["agent"]["buffer_chunks"]
+    assert (manifest["stored"], manifest["size"], manifest["next"]) == (8, 3, 2)
+    assert [(c["first"], c["count"]) for c in manifest["chunks"]] == [(4, 2), (6, 2)]
+    assert sorted(p.name for p in (chunked / "buffer").iterdir()) == [
+        "episodes_0000000004.pt", "episodes_0000000006.pt"]
+    assert "buffer" not in load_file(chunked / "checkpoint.pt")["agent"]
+    assert_same_runs(full, chunked)
+    # the old format (the whole buffer in checkpoint.pt) resumes, also into chunks
+    converted = tmp_path / "converted"
+    shutil.copytree(full, converted)
+    assert train("--algo", "her", "--out", full, "--resume", "--steps", 600) == 0
+    assert train("--algo", "her", "--out", converted, "--resume", "--steps", 600,
+                 "--buffer-chunks") == 0
+    # a kill after a chunk was written but before the checkpoint naming it: the chunk is
+    # not read (a half-written one is never there: chunks are renamed into place complete)
+    (chunked / "buffer" / "episodes_0000000008.pt").write_bytes(b"not the checkpoint's")
+    (chunked / "buffer" / "episodes_0000000008.pt.x1.tmp").write_bytes(b"half a chunk")
+    assert train("--algo", "her", "--out", chunked, "--resume", "--steps", 600) == 0
+    assert load_file(chunked / "checkpoint.pt")["settings"]["buffer_chunks"] is True
+    assert_same_runs(full, chunked)
+    assert_same_runs(full, converted)
+    assert not list((chunked / "buffer").glob("*.tmp"))
+    # and back: --no-buffer-chunks puts the whole buffer into the checkpoint again
+    assert train("--algo", "her", "--out", converted, "--resume", "--steps", 700,
+                 "--no-buffer-chunks") == 0
+    assert "buffer" in load_file(converted / "checkpoint.pt")["agent"]
+    assert not list((converted / "buffer").iterdir())
+
+
+def test_a_missing_chunk_is_named_when_resuming(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train(*CHUNKED, "--steps", 200, "--out", out, "--buffer-chunks") == 0
+    (out / "buffer" / "episodes_0000000002.pt").unlink()
+    capsys.readouterr()
+    assert train("--algo", "her", "--out", out, "--resume", "--steps", 300) == 2
+    assert "episodes_0000000002.pt is missing" in capsys.readouterr().err
+
+
+def test_the_speed_bench_measures_each_lever_at_a_tiny_size(capsys):
+    assert main(["bench", "fetchslide-speed", "--tiny", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(result["levers"]) == {"today", "actor_delay 2", "eval in collector",
+                                     "chunked checkpoints"}
+    for lever in result["levers"].values():
+        assert lever["steps"] == 200 and lever["cpu_ms_per_step_training_process"] > 0
+    assert result["levers"]["actor_delay 2"]["actor_updates"] * 2 == result["levers"][
+        "actor_delay 2"]["updates"]
+    assert set(result["parts"]) >= {"ddpg_update_ms_1_threads", "collect_ms_per_episode",
+                                    "checkpoint_whole_buffer_ms", "checkpoint_chunk_ms"}

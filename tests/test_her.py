@@ -1,12 +1,14 @@
-"""DDPG/TD3 + hindsight experience replay (rlcourse.deep.her)."""
+"""Hindsight experience replay (rlcourse.deep.her), DDPG+HER (rlcourse.deep.ddpg) and acting
+from a numpy actor (rlcourse.deep.rollouts)."""
 
 import numpy as np
 import pytest
 import torch
 
-from rlcourse.deep.her import (ActorWeights, HERAgent, HERBuffer, HERConfig, NumpyPolicy,
-                               actor_loss, collect_episodes, critic_loss, critic_targets,
-                               her_future_indices, relabel_future)
+from rlcourse.deep.ddpg import HERAgent, HERConfig, actor_loss, critic_loss, critic_targets
+from rlcourse.deep.her import HERBuffer, her_future_indices, relabel_future
+from rlcourse.deep.rollouts import ActorWeights, NumpyPolicy, collect_episodes
+from rlcourse.errors import UsageError
 from rlcourse.fetchslide import EPISODE_STEPS, Normalizer, make_env, sparse_reward
 
 
@@ -106,7 +108,7 @@ def test_numpy_actor_matches_torch_and_normalizer_clips():
     agent = HERAgent(HERConfig(buffer_episodes=2))
     x = np.random.default_rng(0).standard_normal((7, 28)).astype(np.float32)
     expected = agent.actor(torch.from_numpy(x)).detach().numpy()
-    np.testing.assert_allclose(ActorWeights(agent.actor)(x), expected, atol=1e-5)
+    np.testing.assert_allclose(ActorWeights.of(agent.actor)(x), expected, atol=1e-5)
     normalizer = Normalizer(2, clip=5.0)
     normalizer.update(np.array([[0.0, 1.0], [2.0, 1.0]]))
     np.testing.assert_allclose(normalizer.mean, [1.0, 1.0])
@@ -129,20 +131,6 @@ def test_updates_reduce_the_critic_loss_and_polyak_moves_targets():
         torch.testing.assert_close(t, 0.95 * b + 0.05 * p)
 
 
-def test_td3_has_twin_critics_and_delays_the_actor():
-    rng = np.random.default_rng(5)
-    agent = HERAgent(HERConfig(buffer_episodes=4, batch_size=32, td3=True), seed=0)
-    agent.buffer.store(fake_episode(rng))
-    assert agent.update(rng)[1] is None          # update 1: critics only
-    assert agent.update(rng)[1] is not None      # update 2: the actor too
-    state = agent.state_dict()
-    assert "critic2" in state
-    clone = HERAgent(HERConfig(buffer_episodes=4, batch_size=32, td3=True), seed=1)
-    clone.load_state_dict(state)
-    for a, b in zip(agent.critic2.parameters(), clone.critic2.parameters()):
-        torch.testing.assert_close(a, b)
-
-
 def test_collect_episodes_on_fetchslide_is_seeded():
     envs = [make_env().unwrapped for _ in range(2)]
     agent = HERAgent(HERConfig(buffer_episodes=2), seed=0)
@@ -162,7 +150,7 @@ def test_collect_episodes_on_fetchslide_is_seeded():
 
 
 def test_process_collector_matches_inline_collection():
-    from rlcourse.deep.her import make_collector
+    from rlcourse.train._fetchslide.collect import make_collector
 
     agent = HERAgent(HERConfig(buffer_episodes=2), seed=0)
     weights = agent.policy_weights()
@@ -217,39 +205,6 @@ def test_cycle_stores_updates_and_moves_the_targets_once():
     assert agent.num_timesteps == 2 * EPISODE_STEPS and agent.normalizer.count == 100
     after = list(agent.actor_target.parameters())
     assert any(not torch.equal(a, b) for a, b in zip(before, after))
-
-
-def test_critic_ensemble_with_layer_norm_takes_the_min_of_a_random_pair():
-    from rlcourse.deep import her
-
-    rng = np.random.default_rng(7)
-    agent = HERAgent(HERConfig(buffer_episodes=4, batch_size=8, n_critics=4,
-                               layer_norm=True), seed=0)
-    assert len(agent.critics) == 4 and len(agent.critic_targets) == 4
-    assert any(isinstance(m, torch.nn.LayerNorm) for m in agent.critic)
-    agent.buffer.store(fake_episode(rng))
-    lq, lpi = agent.update(rng)
-    assert np.isfinite(lq) and lpi is not None
-    state = agent.state_dict()
-    assert {"critic", "critic2", "critic3", "critic4", "critic4_target"} <= set(state)
-    clone = HERAgent(HERConfig(buffer_episodes=4, batch_size=8, n_critics=4,
-                               layer_norm=True), seed=1)
-    clone.load_state_dict(state)
-    for a, b in zip(agent.critics[3].parameters(), clone.critics[3].parameters()):
-        torch.testing.assert_close(a, b)
-    assert her.make_critic_ln(8, 2)[1].normalized_shape == (8,)
-
-
-def test_ensemble_min_is_ddpg_td3_or_a_random_pair():
-    from rlcourse.deep.her import ensemble_min
-
-    values = torch.tensor([-1.0, -2.0, -3.0, -4.0]).reshape(4, 1, 1)
-    assert ensemble_min(values[:1], None).item() == -1.0          # DDPG: the one critic
-    assert ensemble_min(values[:2], None).item() == -2.0          # TD3: the smaller twin
-    picks = [ensemble_min(values, np.random.default_rng(s)).item() for s in range(200)]
-    # min over a random pair of 4: -4 whenever the pair holds it (prob. 1/2), never -1
-    assert set(picks) == {-2.0, -3.0, -4.0}
-    assert np.mean(np.array(picks) == -4.0) == pytest.approx(0.5, abs=0.1)
 
 
 def episode_with_goal(rng, start, goal, T=EPISODE_STEPS):
@@ -335,3 +290,117 @@ def test_relabel_options_are_checked():
         HERBuffer(capacity=2, relabel="final")
     with pytest.raises(ValueError, match="actual_fraction=0.9"):
         HERBuffer(capacity=2, relabel="futureactual", actual_fraction=0.9)
+
+
+def filled_agent(actor_delay, seed=5):
+    agent = HERAgent(HERConfig(buffer_episodes=4, batch_size=8, actor_delay=actor_delay),
+                     seed=0)
+    rng = np.random.default_rng(seed)
+    episodes = [fake_episode(rng), fake_episode(rng)]
+    for e in episodes:
+        agent.buffer.store(e)
+    agent.update_normalizer(episodes, rng)
+    return agent, rng
+
+
+def test_a_delayed_actor_changes_only_at_every_kth_update():
+    agent, rng = filled_agent(actor_delay=3)
+    changed, critic_changed = [], []
+    for _ in range(7):
+        actor = [p.clone() for p in agent.actor.parameters()]
+        critic = [p.clone() for p in agent.critic.parameters()]
+        _, actor_loss_value = agent.update(rng)
+        changed.append(any(not torch.equal(a, p) for a, p in zip(actor, agent.actor.parameters())))
+        critic_changed.append(any(not torch.equal(a, p)
+                                  for a, p in zip(critic, agent.critic.parameters())))
+        assert (actor_loss_value is not None) == changed[-1]
+    assert changed == [False, False, True, False, False, True, False]    # updates 3 and 6
+    assert all(critic_changed)                                          # the critic: each one
+
+
+def test_actor_delay_one_is_ddpg_updating_the_actor_every_time():
+    agent, rng = filled_agent(actor_delay=1)
+    assert all(agent.update(rng)[1] is not None for _ in range(4))
+    assert HERConfig().actor_delay == 1
+
+
+OLD_DEFAULTS = {"td3": False, "n_critics": 1, "layer_norm": False, "target_noise": 0.2,
+                "target_noise_clip": 0.5, "policy_delay": 2}
+
+
+def test_configs_of_earlier_versions_load_without_their_removed_options():
+    import json
+
+    from rlcourse.fetchslide import SHIPPED
+
+    shipped = json.loads((SHIPPED / "policy.json").read_text())["config"]
+    assert {k: shipped[k] for k in OLD_DEFAULTS} == OLD_DEFAULTS     # as today's code saved
+    config = HERConfig.from_dict(shipped)
+    assert config.gamma == 0.95 and config.episodes_per_cycle == 4 and config.actor_delay == 1
+    assert HERConfig.from_dict(HERConfig().to_dict()) == HERConfig()
+
+
+@pytest.mark.parametrize("used", [{"td3": True}, {"n_critics": 3}, {"layer_norm": True},
+                                  {"td3": True, "n_critics": 2}])
+def test_a_config_that_used_a_removed_option_is_refused(used):
+    old = {**HERConfig().to_dict(), **OLD_DEFAULTS, **used}
+    with pytest.raises(UsageError, match="no recorded run used them") as error:
+        HERConfig.from_dict(old, what="agent.pt")
+    assert str(error.value).startswith("agent.pt was trained with ")
+    assert all(f"{k}={v!r}" in str(error.value) for k, v in used.items())
+    with pytest.raises(UsageError, match="unknown hyperparameters: wings"):
+        HERConfig.from_dict({**HERConfig().to_dict(), "wings": 2})
+
+
+def test_an_agent_saved_by_an_earlier_version_loads_and_one_that_used_td3_is_refused(tmp_path):
+    from rlcourse.fetchslide import save_file
+
+    agent = HERAgent(HERConfig(buffer_episodes=2), seed=3)
+    state = agent.state_dict(with_buffer=False)
+    # as the earlier code saved it: the removed options in its config, at their defaults
+    save_file(tmp_path / "old.pt", kind=HERAgent.KIND, seed=3,
+              agent={**state, "config": {**state["config"], **OLD_DEFAULTS}})
+    loaded = HERAgent.load(tmp_path / "old.pt")
+    x = np.random.default_rng(0).standard_normal((3, 28)).astype(np.float32)
+    np.testing.assert_array_equal(loaded.act_flat(x), agent.act_flat(x))
+    save_file(tmp_path / "td3.pt", kind=HERAgent.KIND, seed=3,
+              agent={**state, "config": {**state["config"], **OLD_DEFAULTS, "td3": True}})
+    with pytest.raises(UsageError, match="td3=True"):
+        HERAgent.load(tmp_path / "td3.pt")
+
+
+def test_the_old_import_path_of_the_agent_still_works():
+    from rlcourse.deep import ddpg, her
+
+    assert her.HERAgent is ddpg.HERAgent and her.HERConfig is ddpg.HERConfig
+    with pytest.raises(AttributeError):
+        her.td3
+
+
+def test_buffer_counts_every_episode_stored_and_old_states_get_a_consistent_count():
+    rng = np.random.default_rng(8)
+    buffer = HERBuffer(capacity=3)
+    for _ in range(7):
+        buffer.store(fake_episode(rng))
+    assert (buffer.stored, buffer.size, buffer.next) == (7, 3, 1)
+    state = buffer.state_dict()
+    del state["stored"]                              # a file of the earlier buffer
+    copy = HERBuffer(capacity=3)
+    copy.load_state_dict(state)
+    assert copy.stored % 3 == copy.next and copy.stored >= copy.size
+
+
+def test_an_evaluation_in_the_collector_gives_the_agents_own_numbers():
+    from rlcourse.train._fetchslide import collect
+    from rlcourse.train._fetchslide.loop import evaluate
+
+    agent, rng = filled_agent(actor_delay=1)
+    for _ in range(3):
+        agent.update(rng)
+    seeds = list(range(1000, 1012))                 # a piece of 10, then one of 2
+    envs = [make_env().unwrapped for _ in range(collect.EVALUATION_ENVS)]
+    success, distance, _ = evaluate(agent.act_flat, seeds, envs)
+    *pieces, result = collect.evaluation_pieces(collect.policy_message(agent), seeds, envs)
+    assert pieces == [None]
+    np.testing.assert_array_equal(result["success"], success)
+    np.testing.assert_array_equal(result["final_distance"], distance)

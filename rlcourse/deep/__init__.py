@@ -8,5 +8,7 @@
     dqn.py          DQN (Mnih et al. 2015), Double DQN
     actor_critic.py one-step actor-critic (S&B 13.5) and A2C
     elite.py        the student report's elite-batch policy gradient on FetchSlide
-    her.py          goal-conditioned actor-critic with Hindsight Experience Replay
+    her.py          Hindsight Experience Replay (Andrychowicz et al. 2017): relabelling, buffer
+    ddpg.py         DDPG (Lillicrap et al. 2016) + HER: HERConfig, networks, losses, HERAgent
+    rollouts.py     acting from a numpy copy of the actor: exploration, collecting episodes
 """

@@ -14,9 +14,15 @@ continues the run: steps, training and CPU time accumulate across sessions, and 
 method keeps its optimizer state and buffer (``--forget-on-resume`` drops them, as the
 report's restarts did). ``rlcourse train fetchslide-export`` publishes a finished run.
 
-The parts live in `rlcourse.train._fetchslide`: `options` (command line), `runfolder` (run
-folder and checkpoints), `loop` (the training loop and the two algorithms), `results`
-(CSV logs), `export`.
+HER's speed levers, each off by default: ``--actor-delay K`` (a hyperparameter),
+``--eval-in-collector`` (evaluations in the collecting process, off the training core) and
+``--buffer-chunks`` (checkpoints append the newly stored episodes to ``buffer/`` instead of
+rewriting the whole replay buffer); ``rlcourse bench fetchslide-speed`` measures them.
+
+The parts live in `rlcourse.train._fetchslide`: `options` (command line; the HER options
+are made from `rlcourse.deep.ddpg.HERConfig`), `runfolder` (run folder and checkpoints),
+`bufferfiles` (the chunked replay buffer), `collect` (the collectors), `loop` (the training
+loop and the two algorithms), `results` (CSV logs), `export`.
 """
 
 from rlcourse.train._fetchslide.export import export, export_arm, export_elite  # noqa: F401

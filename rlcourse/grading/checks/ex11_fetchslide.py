@@ -26,13 +26,13 @@ EXERCISE = Exercise("11_fetchslide", "Hindsight relabelling, the DDPG losses, DD
 EXERCISE.library_equivalents("11.her_future", "rlcourse.deep.her.relabel_future",
                              "rlcourse.deep.her.her_future_indices",
                              "rlcourse.deep.her.HERBuffer.sample")
-EXERCISE.library_equivalents("11.critic_loss", "rlcourse.deep.her.critic_loss",
-                             "rlcourse.deep.her.critic_targets")
-EXERCISE.library_equivalents("11.actor_loss", "rlcourse.deep.her.actor_loss")
-EXERCISE.library_equivalents("11.train_her", "rlcourse.deep.her.HERAgent",
-                             "rlcourse.deep.her.HERAgent.update",
+EXERCISE.library_equivalents("11.critic_loss", "rlcourse.deep.ddpg.critic_loss",
+                             "rlcourse.deep.ddpg.critic_targets")
+EXERCISE.library_equivalents("11.actor_loss", "rlcourse.deep.ddpg.actor_loss")
+EXERCISE.library_equivalents("11.train_her", "rlcourse.deep.ddpg.HERAgent",
+                             "rlcourse.deep.ddpg.HERAgent.update",
                              "rlcourse.deep.her.relabel_future",
-                             "rlcourse.deep.her.critic_loss", "rlcourse.deep.her.actor_loss")
+                             "rlcourse.deep.ddpg.critic_loss", "rlcourse.deep.ddpg.actor_loss")
 
 
 # --- her_future -------------------------------------------------------------------------------

@@ -5,6 +5,11 @@ across resumed sessions), the stops (--steps or --iterations reached, --max-minu
 Ctrl-C), the periodic evaluation on fixed seeds, the checkpoints (at the start, then every
 few minutes, and at the end) and the progress bar. An algorithm (`HerRun`, `EliteRun`) says
 what one round is (a DDPG+HER cycle; an elite iteration), how it evaluates and what it saves.
+
+An evaluation is asked for (`evaluate`) after the round that reaches its step, and its row
+is logged when it is finished (`evaluations`): at once, or, for a HER run with
+``--eval-in-collector``, a few cycles later, when the collecting process has run it (the
+row still holds the step, counters, times and losses of the moment its weights were taken).
 """
 
 import json
@@ -17,6 +22,7 @@ import numpy as np
 
 from rlcourse.errors import UsageError
 from rlcourse.fetchslide import EPISODE_STEPS, run_episodes
+from rlcourse.train._fetchslide import bufferfiles, collect
 from rlcourse.train._fetchslide import options as opts
 from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, HER_EVAL_FIELDS,
                                                 ITERATION_CSV, ITERATION_FIELDS, versions,
@@ -136,11 +142,25 @@ def train_loop(algorithm, args, out, stop, removed=()):
 
     def checkpoint():
         save_file(out / CHECKPOINT, kind=KIND, algo=algorithm.name,
-                  config=algorithm.config.to_dict(), agent=algorithm.agent.state_dict(),
+                  config=algorithm.config.to_dict(), agent=algorithm.agent_state(out),
                   rng=algorithm.rng.bit_generator.state, torch_rng=algorithm.torch_rng(),
                   versions=versions(), **run)
+        algorithm.checkpoint_written(out)
         save_file(out / "policy.pt", **algorithm.policy({"steps": run["steps"],
                                                          "train_seconds": run["train_seconds"]}))
+
+    def record(row, policy):
+        """Log a finished evaluation; `policy` is the one evaluated (`algorithm.policy`)."""
+        run["history"].append(row)
+        write_rows(out / EVAL_CSV, run["history"], algorithm.eval_fields)
+        bar.write(json.dumps(row), file=sys.stderr)
+        extra = {"steps": row["steps"], "train_seconds": row["train_seconds"],
+                 "eval_success": row["success_rate"]}
+        if algorithm.snapshots:
+            save_file(out / SNAPSHOTS / f"policy_{row['steps']:09d}.pt", **policy, **extra)
+        if row["success_rate"] >= run["best_success"]:
+            run["best_success"] = row["success_rate"]
+            save_file(out / "best_policy.pt", **policy, **extra)
 
     started, cpu_started = time.monotonic(), time.process_time()
     base_seconds, base_cpu = run["train_seconds"], run["cpu_seconds"]
@@ -180,18 +200,9 @@ def train_loop(algorithm, args, out, stop, removed=()):
             bar.set_postfix(left=format_seconds(left), refresh=False, **postfix)
             if run["steps"] >= next_eval:
                 next_eval = (run["steps"] // settings["eval_every"] + 1) * settings["eval_every"]
-                row = algorithm.evaluate(eval_seeds)
-                run["history"].append(row)
-                write_rows(out / EVAL_CSV, run["history"], algorithm.eval_fields)
-                bar.write(json.dumps(row), file=sys.stderr)
-                extra = {"steps": run["steps"], "train_seconds": row["train_seconds"],
-                         "eval_success": row["success_rate"]}
-                if algorithm.snapshots:
-                    save_file(out / SNAPSHOTS / f"policy_{run['steps']:09d}.pt",
-                              **algorithm.policy(extra))
-                if row["success_rate"] >= run["best_success"]:
-                    run["best_success"] = row["success_rate"]
-                    save_file(out / "best_policy.pt", **algorithm.policy(extra))
+                algorithm.evaluate(eval_seeds)
+            for row, policy in algorithm.evaluations():
+                record(row, policy)
             keep = algorithm.keep_now(args)
             if first or keep or time.monotonic() - last_checkpoint >= every * 60:
                 checkpoint()             # also right after the first round
@@ -199,6 +210,9 @@ def train_loop(algorithm, args, out, stop, removed=()):
                 if keep:
                     (out / KEPT).mkdir(exist_ok=True)
                     shutil.copyfile(out / CHECKPOINT, out / KEPT / keep)
+        if reason != COLLECTOR_DIED:
+            for row, policy in algorithm.evaluations(wait=True):    # those still running
+                record(row, policy)
     except KeyboardInterrupt:
         reason = "interrupted"
     finally:
@@ -230,8 +244,17 @@ def train_loop(algorithm, args, out, stop, removed=()):
 # --- the two algorithms -----------------------------------------------------------------------
 
 class HerRun:
-    """DDPG (or TD3) + HER: one round is one cycle, `HERAgent.cycle` on newly collected
-    episodes, collected by a second process while this one trains (``--workers 1``)."""
+    """DDPG+HER: one round is one cycle, `HERAgent.cycle` on newly collected episodes,
+    collected by a second process while this one trains (``--workers 1``).
+
+    With ``--eval-in-collector`` the periodic evaluations run in the collector
+    (`collect.ProcessCollector`) instead of on the training core: each row is logged when
+    the collector has finished it, a few cycles after the step it was asked at, with that
+    step's counters, times and losses and the same success rate and distance as an
+    evaluation in this process (the same torch actor, seeds and environments). A row still
+    being evaluated when the run is killed (not stopped) is lost. With ``--buffer-chunks``
+    checkpoints write the replay buffer as chunk files (`bufferfiles`).
+    """
 
     name = "her"
     eval_fields = HER_EVAL_FIELDS
@@ -240,11 +263,11 @@ class HerRun:
     def __init__(self, args, out):
         import torch
 
-        from rlcourse.deep.her import HERAgent, HERConfig
+        from rlcourse.deep.ddpg import HERAgent, HERConfig
 
         torch.set_num_threads(args.threads or 1)
         self.config, self.agent, self.rng, state, seed = start(
-            args, out, "her", opts.HER_OPTIONS, HERConfig, HERAgent, "the HER networks")
+            args, out, "her", opts.her_options(), HERConfig, HERAgent, "the HER networks")
         if state is not None:
             self.run = _resumed_run(state, ("cycles",))
         else:
@@ -252,10 +275,13 @@ class HerRun:
                                        "eval_episodes": args.eval_episodes or 50,
                                        "workers": 1 if args.workers is None else args.workers})
             self.run["cycles"] = 0
-        if args.workers is not None:
-            self.run["settings"]["workers"] = args.workers
+        for name in ("workers", "eval_in_collector", "buffer_chunks"):   # kept by --resume
+            if getattr(args, name) is not None:
+                self.run["settings"][name] = getattr(args, name)
+        self.chunks = state["agent"].get("buffer_chunks") if state is not None else None
         self.target = args.steps
         self.recent, self.losses, self.collector = [], [np.nan, np.nan], None
+        self.pending, self.finished = {}, []
 
     def position(self):
         return f"cycle {self.run.get('cycles', 0)}"
@@ -268,13 +294,25 @@ class HerRun:
 
         return torch.get_rng_state()
 
+    def agent_state(self, out):
+        """The agent as a checkpoint holds it: with its replay buffer, or, with
+        ``--buffer-chunks``, with the manifest of the chunk files written for it."""
+        if not self.run["settings"].get("buffer_chunks"):
+            self.chunks = None
+            return self.agent.state_dict()
+        self.chunks = bufferfiles.write_chunk(out, self.agent.buffer, self.chunks)
+        return {**self.agent.state_dict(with_buffer=False), "buffer_chunks": self.chunks}
+
+    def checkpoint_written(self, out):
+        bufferfiles.remove_unreferenced(out, self.chunks)
+
     def start(self):
-        from rlcourse.deep import her
         from rlcourse.fetchslide import make_env
 
-        self.eval_envs = [make_env().unwrapped for _ in range(10)]
-        self.collector = her.make_collector(self.run["settings"]["workers"],
-                                            self.config.episodes_per_cycle)
+        self.eval_envs = (None if self.run["settings"].get("eval_in_collector") else
+                          [make_env().unwrapped for _ in range(collect.EVALUATION_ENVS)])
+        self.collector = collect.make_collector(self.run["settings"]["workers"],
+                                                self.config.episodes_per_cycle)
         self._request()
 
     def _request(self):
@@ -300,15 +338,42 @@ class HerRun:
         return done, {"success": f"{np.mean(self.recent):.2f}"}
 
     def evaluate(self, seeds):
-        succ, dist, _ = evaluate(self.agent.act_flat, seeds, self.eval_envs)
+        """Evaluate the current actor on `seeds`: here, or sent to the collector."""
         run = self.run
-        return {"steps": run["steps"], "episodes": run["episodes"],
-                "updates": self.agent.updates, "train_seconds": round(run["train_seconds"], 1),
-                "cpu_seconds": round(run["cpu_seconds"], 1),
-                "success_rate": round(float(succ.mean()), 4),
-                "mean_final_distance": round(float(dist.mean()), 4),
-                "train_success": round(float(np.mean(self.recent)), 4),
-                "loss": round(self.losses[0], 6), "actor_loss": round(self.losses[1], 6)}
+        row = {"steps": run["steps"], "episodes": run["episodes"],
+               "updates": self.agent.updates, "train_seconds": round(run["train_seconds"], 1),
+               "cpu_seconds": round(run["cpu_seconds"], 1), "success_rate": None,
+               "mean_final_distance": None,
+               "train_success": round(float(np.mean(self.recent)), 4),
+               "loss": round(self.losses[0], 6), "actor_loss": round(self.losses[1], 6)}
+        if self.run["settings"].get("eval_in_collector"):
+            self.pending[run["steps"]] = (row, self.policy({}))
+            self.collector.submit_evaluation(run["steps"], collect.policy_message(self.agent),
+                                             seeds)
+        else:
+            if self.eval_envs is None:
+                from rlcourse.fetchslide import make_env
+
+                self.eval_envs = [make_env().unwrapped for _ in range(collect.EVALUATION_ENVS)]
+            succ, dist, _ = evaluate(self.agent.act_flat, seeds, self.eval_envs)
+            self._finish(row, succ, dist, self.policy({}))
+
+    def _finish(self, row, success, distance, policy):
+        row.update(success_rate=round(float(np.mean(success)), 4),
+                   mean_final_distance=round(float(np.mean(distance)), 4))
+        self.finished.append((row, policy))
+
+    def evaluations(self, wait=False):
+        """The finished evaluations ``(row, policy evaluated)``, oldest first; all with
+        `wait` (a collector that died takes its unfinished ones with it)."""
+        try:
+            for tag, result in self.collector.evaluations(wait):
+                row, policy = self.pending.pop(tag)
+                self._finish(row, result["success"], result["final_distance"], policy)
+        except (EOFError, OSError):
+            self.pending.clear()
+        finished, self.finished = self.finished, []
+        return finished
 
     def policy(self, extra):
         return policy_state(self.agent.actor, self.agent.normalizer, "her",
@@ -351,6 +416,7 @@ class EliteRun:
                                        "eval_episodes": args.eval_episodes or 50})
         self.run.setdefault("iterations", [])
         self.per_iteration = self.config.trajectories * self.config.max_episode_steps
+        self.finished = []
         self.target = args.steps if args.steps is not None else (
             (args.iterations or opts.DEFAULT_ITERATIONS) * self.per_iteration)
         self.out = out
@@ -366,6 +432,12 @@ class EliteRun:
         import torch
 
         return torch.get_rng_state()
+
+    def agent_state(self, out):
+        return self.agent.state_dict()
+
+    def checkpoint_written(self, out):
+        pass
 
     def start(self):
         from rlcourse.fetchslide import make_env
@@ -406,16 +478,21 @@ class EliteRun:
         succ_t, dist_t, reach_t = evaluate(greedy, seeds, self.envs, steps=T)
         succ, dist, _ = evaluate(greedy, seeds, self.envs, steps=EPISODE_STEPS)
         run = self.run
-        return {"iteration": self.agent.iteration, "steps": run["steps"],
-                "episodes": run["episodes"], "train_seconds": round(run["train_seconds"], 1),
-                "cpu_seconds": round(run["cpu_seconds"], 1),
-                "reached_T": round(float(reach_t.mean()), 4),
-                "success_T": round(float(succ_t.mean()), 4),
-                "mean_final_distance_T": round(float(dist_t.mean()), 4),
-                "success_rate": round(float(succ.mean()), 4),
-                "mean_final_distance": round(float(dist.mean()), 4),
-                "train_reached": round(self.reached, 4), "buffer": len(self.agent.buffer),
-                "loss": "" if np.isnan(self.loss) else round(self.loss, 6)}
+        row = {"iteration": self.agent.iteration, "steps": run["steps"],
+               "episodes": run["episodes"], "train_seconds": round(run["train_seconds"], 1),
+               "cpu_seconds": round(run["cpu_seconds"], 1),
+               "reached_T": round(float(reach_t.mean()), 4),
+               "success_T": round(float(succ_t.mean()), 4),
+               "mean_final_distance_T": round(float(dist_t.mean()), 4),
+               "success_rate": round(float(succ.mean()), 4),
+               "mean_final_distance": round(float(dist.mean()), 4),
+               "train_reached": round(self.reached, 4), "buffer": len(self.agent.buffer),
+               "loss": "" if np.isnan(self.loss) else round(self.loss, 6)}
+        self.finished.append((row, self.policy({})))
+
+    def evaluations(self, wait=False):
+        finished, self.finished = self.finished, []
+        return finished
 
     def policy(self, extra):
         config = {"hidden": self.config.hidden, "layers": self.config.layers, "obs_clip": None}

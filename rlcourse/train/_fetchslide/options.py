@@ -1,41 +1,66 @@
-"""The command line of ``rlcourse train fetchslide``: options, their checks, the recorded command."""
+"""The command line of ``rlcourse train fetchslide``: options, their checks, the recorded command.
 
+The HER hyperparameters are not listed here: each field of `rlcourse.deep.ddpg.HERConfig`
+is one option (``--batch-size`` for ``batch_size``), with the field's type, help text,
+choices and check (`her_options`).
+"""
+
+import argparse
+from dataclasses import MISSING, fields
+from functools import cache
 from pathlib import Path
 
 from rlcourse import arguments
 from rlcourse.errors import UsageError
 
-# Hyperparameters a user may set; on --resume they must match the checkpoint.
-HER_OPTIONS = {"td3": bool, "batch_size": int, "updates_per_cycle": int,
-               "episodes_per_cycle": int, "buffer_episodes": int, "gamma": float,
-               "polyak": float, "actor_lr": float, "critic_lr": float, "replay_k": int,
-               "relabel": str, "actual_fraction": float, "future_warmup": int,
-               "random_eps": float, "noise_eps": float, "action_l2": float,
-               "n_critics": int, "layer_norm": bool}
+# Hyperparameters of the elite method a user may set; on --resume they must match the
+# checkpoint (the HER ones: `her_options`).
 ELITE_OPTIONS = {"trajectories": int, "elite_fraction": float, "random_iterations": int,
                  "noise_std": float, "lr": float, "epochs_per_iteration": int,
                  "sorted_buffer": bool, "max_episode_steps": int, "buffer_size": int}
-# Run options that only one algorithm has.
-HER_RUN_OPTIONS = ("workers", "threads")
+# Run options that only one algorithm has (a resumed run may change them).
+HER_RUN_OPTIONS = ("workers", "threads", "eval_in_collector", "buffer_chunks")
 ELITE_RUN_OPTIONS = ("iterations", "forget_on_resume", "keep_checkpoints")
 DEFAULT_ITERATIONS = 400            # the student report's N
 CHECKPOINT_MINUTES = 5.0
-CHOICES = {"relabel": ("future", "futureactual")}
-HELP = {"relabel": "HER's goal relabelling: future (default) or futureactual (also the "
-                   "desired goals of other stored episodes)",
-        "actual_fraction": "futureactual: the fraction of goals borrowed from other episodes "
-                           "(default 0.4)",
-        "future_warmup": "futureactual: relabel as 'future' until the buffer holds so many "
-                         "steps (default 25000)"}
-FLAGS = {"td3": "TD3: twin critics, target smoothing, delayed actor",
-         "layer_norm": "layer normalisation in the critics",
-         "sorted_buffer": "keep the elite buffer sorted by return, dropping the worst "
+FLAGS = {"sorted_buffer": "keep the elite buffer sorted by return, dropping the worst "
                           "(the report's proposed fix 4.3)"}
+CHECKS = {"positive": ("must be positive", lambda v: v > 0),
+          "non-negative": ("must be 0 or more", lambda v: v >= 0),
+          "fraction": ("must lie in [0, 1]", lambda v: 0.0 <= v <= 1.0)}
+
+
+@cache
+def her_fields():
+    """The fields of `HERConfig`: one command-line option each."""
+    from rlcourse.deep.ddpg import HERConfig
+
+    return fields(HERConfig)
+
+
+def her_options():
+    """The names of the HER hyperparameters (on --resume they must match the checkpoint)."""
+    return tuple(f.name for f in her_fields())
+
+
+def add_her_options(group):
+    """One option per `HERConfig` field: ``--NAME`` of the field's type, its help text (and
+    default), its choices. Each defaults to None: not given, the config's default."""
+    for f in her_fields():
+        if f.type not in (int, float, str) or f.default is MISSING:
+            raise TypeError(f"HERConfig.{f.name}: only int, float and str fields with a "
+                            "default become options")
+        choices, metavar = f.metadata["choices"], f.metadata["metavar"]
+        if not choices:
+            metavar = metavar or {int: "N", float: "X", str: "S"}[f.type]
+        text = f"{f.metadata['help']} (default {f.default})"
+        group.add_argument(flag(f.name), type=f.type, default=None, choices=choices,
+                           metavar=metavar, help=text.replace("%", "%%"))   # argparse's %
 
 
 def add_arguments(parser):
     parser.add_argument("--algo", choices=["her", "elite"], required=True,
-                        help="her: DDPG/TD3 + hindsight replay; elite: the student report's "
+                        help="her: DDPG + hindsight replay; elite: the student report's "
                         "method")
     parser.add_argument("--steps", type=int, default=None, metavar="N",
                         help="total environment steps of the run (resumed runs included); "
@@ -59,19 +84,29 @@ def add_arguments(parser):
     parser.add_argument("--checkpoint-minutes", type=float, default=None, metavar="M",
                         help="write checkpoint.pt every M minutes of training (default 5; "
                         "the first is written at the start)")
-    h = parser.add_argument_group("her only")
+    h = parser.add_argument_group("her only: how the run uses the machine (--resume may "
+                                  "change these)")
     h.add_argument("--workers", type=int, default=None, choices=[0, 1],
                    help="1 (default): collect episodes in a second process while this one "
                    "trains; 0: everything in one process")
     h.add_argument("--threads", type=int, default=None, metavar="T",
                    help="torch threads of the training process (default 1)")
-    for name, kind in HER_OPTIONS.items():
-        _add_option(h, name, kind)
+    h.add_argument("--eval-in-collector", action=argparse.BooleanOptionalAction,
+                   default=None,
+                   help="run the periodic evaluations in the collecting process, off the "
+                   "training core (useful with --workers 1; the rows are the same, written "
+                   "a few cycles later); default off, kept by --resume")
+    h.add_argument("--buffer-chunks", action=argparse.BooleanOptionalAction, default=None,
+                   help="checkpoints write only the episodes stored since the last one, "
+                   "into DIR/buffer/, instead of the whole replay buffer into "
+                   "checkpoint.pt; default off, kept by --resume")
+    add_her_options(parser.add_argument_group(
+        "her hyperparameters (rlcourse.deep.ddpg.HERConfig; --resume keeps the run's)"))
     e = parser.add_argument_group("elite only (defaults: the student report's)")
     e.add_argument("--iterations", type=int, default=None, metavar="K",
                    help=f"total iterations of the run (default {DEFAULT_ITERATIONS}), "
                    "K x D x T steps")
-    e.add_argument("--forget-on-resume", action="store_true",
+    e.add_argument("--forget-on-resume", action="store_true", default=None,
                    help="on --resume drop the optimizer state and the elite buffer, as the "
                    "report's restarts did (to reproduce them)")
     e.add_argument("--keep-checkpoints", type=int, default=None, metavar="K",
@@ -82,13 +117,11 @@ def add_arguments(parser):
 
 
 def _add_option(group, name, kind):
-    flag = "--" + name.replace("_", "-")
     if kind is bool:
-        group.add_argument(flag, action="store_const", const=True, default=None,
+        group.add_argument(flag(name), action="store_const", const=True, default=None,
                            help=FLAGS.get(name))
     else:
-        group.add_argument(flag, type=kind, default=None, choices=CHOICES.get(name),
-                           help=HELP.get(name))
+        group.add_argument(flag(name), type=kind, default=None)
 
 
 def flag(name):
@@ -96,16 +129,15 @@ def flag(name):
 
 
 def given(args, name):
-    value = getattr(args, name, None)
-    return value is not None and value is not False
+    return getattr(args, name, None) is not None
 
 
 def validate(args):
     """Check the command line; returns the run folder. Raises `UsageError` naming the fix."""
-    own, foreign = ((HER_OPTIONS, ELITE_OPTIONS) if args.algo == "her"
-                    else (ELITE_OPTIONS, HER_OPTIONS))
-    foreign_run = ELITE_RUN_OPTIONS if args.algo == "her" else HER_RUN_OPTIONS
-    wrong = [flag(n) for n in (*foreign, *foreign_run) if given(args, n)]
+    foreign = ((*ELITE_OPTIONS, *ELITE_RUN_OPTIONS) if args.algo == "her"
+               else (*her_options(), *HER_RUN_OPTIONS))
+    wrong = [flag(n) if getattr(args, n) is not False else "--no-" + flag(n)[2:]
+             for n in foreign if given(args, n)]
     if wrong:
         other = "elite" if args.algo == "her" else "her"
         raise UsageError(f"{', '.join(wrong)} {'is an option' if len(wrong) == 1 else 'are options'}"
@@ -115,23 +147,17 @@ def validate(args):
         raise UsageError("--algo her needs --steps N (the run's total environment steps)")
     if args.steps is not None and getattr(args, "iterations", None) is not None:
         raise UsageError("give --steps or --iterations, not both")
-    for name in ("steps", "iterations", "eval_every", "eval_episodes", "threads",
-                 "keep_checkpoints", "batch_size", "updates_per_cycle", "episodes_per_cycle",
-                 "buffer_episodes", "n_critics", "trajectories", "epochs_per_iteration",
-                 "max_episode_steps", "buffer_size"):
+    checks = [(name, "positive") for name in (
+        "steps", "iterations", "eval_every", "eval_episodes", "threads", "keep_checkpoints",
+        "max_minutes", "checkpoint_minutes", "trajectories", "epochs_per_iteration",
+        "max_episode_steps", "buffer_size")] + [("elite_fraction", "fraction")]
+    if args.algo == "her":
+        checks += [(f.name, f.metadata["check"]) for f in her_fields() if f.metadata["check"]]
+    for name, check in checks:
         value = getattr(args, name, None)
-        if value is not None and value <= 0:
-            raise UsageError(f"{flag(name)} must be positive, got {value}")
-    if getattr(args, "future_warmup", None) is not None and args.future_warmup < 0:
-        raise UsageError(f"--future-warmup must be 0 or more steps, got {args.future_warmup}")
-    for name in ("max_minutes", "checkpoint_minutes"):
-        value = getattr(args, name, None)
-        if value is not None and value <= 0:
-            raise UsageError(f"{flag(name)} must be positive, got {value}")
-    for name in ("gamma", "polyak", "random_eps", "actual_fraction", "elite_fraction"):
-        value = getattr(args, name, None)
-        if value is not None and not 0.0 <= value <= 1.0:
-            raise UsageError(f"{flag(name)} must lie in [0, 1], got {value}")
+        message, holds = CHECKS[check]
+        if value is not None and not holds(value):
+            raise UsageError(f"{flag(name)} {message}, got {value}")
     if getattr(args, "forget_on_resume", False) and not args.resume:
         raise UsageError("--forget-on-resume only applies with --resume")
     out = Path(args.out)
@@ -162,14 +188,19 @@ def command_line(args):
     words += ["--out", str(args.out)]
     if args.resume:
         words.append("--resume")
+    her = her_options() if args.algo == "her" else ()
     for name in ("iterations", "seed", "max_minutes", "workers", "threads", "eval_every",
                  "eval_episodes", "checkpoint_minutes", "keep_checkpoints", "forget_on_resume",
-                 *HER_OPTIONS, *ELITE_OPTIONS):
+                 *her, *ELITE_OPTIONS):
         value = getattr(args, name, None)
         if value is True:
             words.append(flag(name))
         elif value is not None and value is not False:
             words += [flag(name), str(value)]
+    for name in ("eval_in_collector", "buffer_chunks"):     # --NAME / --no-NAME
+        value = getattr(args, name, None)
+        if value is not None:
+            words.append(flag(name) if value else "--no-" + flag(name)[2:])
     return words
 
 

@@ -3,7 +3,8 @@
 A run folder holds ``checkpoint.pt`` (everything needed to continue: networks, optimizer
 state, normaliser, replay or elite buffer, random-number states, counters, the evaluation
 history), ``eval.csv``, ``policy.pt`` (the latest actor), ``best_policy.pt`` and, for HER,
-``snapshots/``; for the elite method ``iterations.csv`` and, when asked, ``checkpoints/``.
+``snapshots/`` and, with ``--buffer-chunks``, ``buffer/`` (the replay buffer in chunks,
+`bufferfiles`); for the elite method ``iterations.csv`` and, when asked, ``checkpoints/``.
 Files are written atomically (a temporary file renamed over the old one), so a kill leaves
 the previous version intact, and at worst a ``*.tmp`` file that the next start removes.
 """
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rlcourse.errors import UsageError
+from rlcourse.train._fetchslide import bufferfiles
 from rlcourse.train._fetchslide.options import check_resume_options
 from rlcourse.train._fetchslide.results import EVAL_CSV, ITERATION_CSV
 
@@ -23,7 +25,7 @@ KEPT = "checkpoints"
 KIND = "rlcourse-fetchslide-checkpoint"
 POLICY_KIND = "rlcourse-fetchslide-policy"
 RUN_FILES = (CHECKPOINT, EVAL_CSV, ITERATION_CSV, "policy.pt", "best_policy.pt", SNAPSHOTS,
-             KEPT)
+             KEPT, bufferfiles.FOLDER)
 
 
 def clean_temporaries(out, quiet=False):
@@ -31,7 +33,7 @@ def clean_temporaries(out, quiet=False):
     checkpoint folders); returns their names (and says so on stderr unless `quiet`)."""
     out = Path(out)
     removed = []
-    for folder in (out, out / SNAPSHOTS, out / KEPT):
+    for folder in (out, out / SNAPSHOTS, out / KEPT, out / bufferfiles.FOLDER):
         if folder.is_dir():
             for path in folder.glob("*.tmp"):
                 if path.is_file():
@@ -90,22 +92,28 @@ def restore(args, out, algo, options, config_class, agent_class, what):
     from rlcourse.fetchslide import EPISODE_STEPS
 
     state = load_run(out, algo)
+    path = Path(out) / CHECKPOINT
     if algo == "elite":     # runs from before T was an option ran 50-step trajectories
         state["config"].setdefault("max_episode_steps", EPISODE_STEPS)
-    check_resume_options(args, options, state["config"])
+    if hasattr(config_class, "from_dict"):     # HERConfig: also the files of earlier versions
+        config = config_class.from_dict(state["config"], what=str(path))
+    else:
+        try:
+            config = config_class(**state["config"])
+        except TypeError as error:
+            raise UsageError(f"{path} was written by another version of the trainer "
+                             f"({error})") from None
+    check_resume_options(args, options, config.to_dict())
     if getattr(args, "seed", None) is not None and args.seed != state["seed"]:
         raise UsageError(f"--seed {args.seed} differs from the seed of the run being resumed "
                          f"({state['seed']}): leave --seed out, or give the same one")
-    try:
-        config = config_class(**state["config"])
-    except TypeError as error:
-        raise UsageError(f"{Path(out) / CHECKPOINT} was written by another version of the "
-                         f"trainer ({error})") from None
     agent = agent_class(config, seed=state["seed"])
     try:
         agent.load_state_dict(state["agent"])
+        if "buffer_chunks" in state["agent"]:
+            bufferfiles.load_chunks(out, agent.buffer, state["agent"]["buffer_chunks"])
     except (KeyError, ValueError, RuntimeError) as error:
-        raise UsageError(f"{Path(out) / CHECKPOINT} does not match {what} "
+        raise UsageError(f"{path} does not match {what} "
                          f"({type(error).__name__}: {error})") from None
     rng = np.random.default_rng()
     rng.bit_generator.state = state["rng"]
