@@ -919,7 +919,7 @@ LOADERS = [
     ("fetchslide.load_policy", _fetchslide("load_policy"), "policy.pt", ()),
     ("rlcourse.load_policy", _top_level_load_policy, "policy.pt", ()),
     ("train fetchslide load_run", _fetchslide_run, "checkpoint.pt", ()),
-    ("HERAgent.load", _agent("rlcourse.deep.her", "HERAgent"), "her.pt", ()),
+    ("HERAgent.load", _agent("rlcourse.deep.ddpg", "HERAgent"), "her.pt", ()),
     ("deep.nets.load_checkpoint", _nets, "checkpoint.pt", ()),
     ("DQN.load", _agent("rlcourse.deep.dqn", "DQN"), "dqn.pt", ()),
     ("A2C.load", _agent("rlcourse.deep.actor_critic", "A2C"), "a2c.pt", ()),

@@ -369,14 +369,6 @@ def test_an_agent_saved_by_an_earlier_version_loads_and_one_that_used_td3_is_ref
         HERAgent.load(tmp_path / "td3.pt")
 
 
-def test_the_old_import_path_of_the_agent_still_works():
-    from rlcourse.deep import ddpg, her
-
-    assert her.HERAgent is ddpg.HERAgent and her.HERConfig is ddpg.HERConfig
-    with pytest.raises(AttributeError):
-        her.td3
-
-
 def test_buffer_counts_every_episode_stored_and_old_states_get_a_consistent_count():
     rng = np.random.default_rng(8)
     buffer = HERBuffer(capacity=3)

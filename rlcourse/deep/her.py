@@ -142,12 +142,3 @@ class HERBuffer:
         self.stored = int(state.get("stored", n + (self.next if n == self.capacity else 0)))
         self.obs[:n], self.ag[:n] = state["obs"], state["ag"]
         self.g[:n], self.actions[:n] = state["g"], state["actions"]
-
-
-def __getattr__(name):
-    # The agent lived here before it moved to rlcourse.deep.ddpg; the old names still work.
-    if name in ("HERAgent", "HERConfig"):
-        from rlcourse.deep import ddpg
-
-        return getattr(ddpg, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
