@@ -60,12 +60,12 @@ def _cpu():
 def _batch(paths, jobs, sandbox):
     from rlcourse.grading import runner, sandbox as sandboxing
 
-    sandboxing._close_zygotes()  # a fresh grader: zygotes start inside the timing
+    sandboxing.close_zygotes()  # a fresh grader: zygotes start inside the timing
     cpu, start = _cpu(), time.perf_counter()
     reports = runner.grade_many(paths, timeout=300, sandbox=sandbox, jobs=jobs)
     wall = time.perf_counter() - start
     cpu = _cpu() - cpu
-    sandboxing._close_zygotes()
+    sandboxing.close_zygotes()
     bad = [r for r in reports if r["error"] or r["score"] != r["max_score"]]
     if bad:
         print(f"warning: {len(bad)} copies did not get full marks ({bad[0]['score']:g} / "
@@ -113,7 +113,7 @@ def run(args) -> dict:
         start = time.perf_counter()
         sandboxing.zygote(0, 64, 256)
         result["zygote_start_s"] = round(time.perf_counter() - start, 3)
-        sandboxing._close_zygotes()
+        sandboxing.close_zygotes()
     folder = Path(tempfile.mkdtemp(prefix="rlcourse-bench-grading-"))
     try:
         paths = []
