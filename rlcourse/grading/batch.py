@@ -58,13 +58,12 @@ def add_arguments(p):
 
 def find_notebooks(paths):
     """``[(notebook path, folder given or None)]`` for the files and folders given, in a
-    stable order."""
+    stable order. Whatever is not a folder is listed, links and special files too: the
+    grader reads only regular files and each other one gets a report saying why."""
     found, missing = [], []
     for given in paths:
         path = Path(given)
-        if path.is_file():
-            found.append((path, None))
-        elif path.is_dir():
+        if path.is_dir():
             inside = []
             for folder, dirs, files in os.walk(path):
                 dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
@@ -74,6 +73,8 @@ def find_notebooks(paths):
             if not inside:
                 raise UsageError(f"no notebooks (.ipynb) in the folder {given}")
             found.extend((p, path) for p in inside)
+        elif os.path.lexists(path):  # a file, or a link, FIFO or device: its report says
+            found.append((path, None))
         else:
             missing.append(str(given))
     if missing:
@@ -111,6 +112,11 @@ def run(args):
         value = getattr(args, name)
         if not value > minimum:
             raise UsageError(f"--{name} must be more than {minimum}, got {value}")
+    try:
+        runner.sandbox.check_jobs(args.jobs)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    check_distinct_outputs(args)
     notebooks = find_notebooks(args.paths)
     submissions = {p.resolve() for p, _ in notebooks}
     for option, what in (("csv", "--csv"), ("jsonl", "--jsonl"), ("gradebook", "--gradebook")):
@@ -145,7 +151,7 @@ def run(args):
     for path, folder in notebooks:
         student = student_of(path, folder)
         digest = reporting.sha256(path)
-        if (runner.display_path(path), digest) in done:
+        if (reporting.clean(runner.display_path(path)), digest) in done:
             skipped += 1
             continue
         todo.append((path, student, digest))
@@ -173,7 +179,8 @@ def run(args):
         if bar is not None:
             bar.update(1)
             bar.clear()
-        print(json.dumps(report) if args.json else reporting.text(report), flush=True)
+        print(json.dumps(reporting.safe_report(report)) if args.json else reporting.text(report),
+              flush=True)
         if bar is not None:
             bar.refresh()
 
@@ -203,6 +210,28 @@ def run(args):
               "kept and a rerun skips them", file=sys.stderr)
         return 130
     return 0
+
+
+def check_distinct_outputs(args):
+    """Refuse two outputs that name the same file, compared as resolved paths (``--csv X
+    --gradebook X``, a link to the same folder): one would overwrite or garble the other.
+    Also a ``.md`` file in the --feedback folder, which a feedback file could replace."""
+    seen = {}
+    for option in ("csv", "jsonl", "gradebook", "feedback"):
+        value = getattr(args, option)
+        if not value:
+            continue
+        resolved = Path(value).resolve()
+        if resolved in seen:
+            raise UsageError(f"{seen[resolved]} and --{option} name the same file "
+                             f"({value}): give each output its own")
+        seen[resolved] = f"--{option}"
+    if args.feedback:
+        folder = Path(args.feedback).resolve()
+        for resolved, option in seen.items():
+            if resolved.parent == folder and resolved.suffix == ".md":
+                raise UsageError(f"{option} {resolved} is in the --feedback folder, where "
+                                 "feedback files (.md) are written: choose another name")
 
 
 def _as_report(item):

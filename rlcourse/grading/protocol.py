@@ -138,8 +138,8 @@ class Channel:
         """``(message, blobs)``; `ProtocolError` for anything malformed or over `limit`."""
         (size,) = struct.unpack(">Q", self._read(8, deadline))
         if size > min(limit, MAX_HEADER):
-            raise ProtocolError(f"a message header of {size:,} bytes (at most "
-                                f"{min(limit, MAX_HEADER):,})")
+            raise ProtocolError(f"a message too large: its header alone is {size:,} bytes, "
+                                f"larger than the limit of {min(limit, MAX_HEADER):,}")
         header = parse_json(self._read(size, deadline))
         if not isinstance(header, dict) or not isinstance(header.get("b"), list) \
                 or "m" not in header:
@@ -147,7 +147,8 @@ class Channel:
         sizes = header["b"]
         if not all(type(n) is int and n >= 0 for n in sizes) or \
                 size + 8 * len(sizes) + sum(sizes) > limit:
-            raise ProtocolError(f"a message larger than {limit:,} bytes (or with bad sizes)")
+            raise ProtocolError(f"a message too large (larger than the limit of {limit:,} "
+                                "bytes) or with malformed sizes")
         blobs = [self._read(n, deadline) for n in sizes]
         return header["m"], blobs
 

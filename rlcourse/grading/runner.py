@@ -31,6 +31,7 @@ from pathlib import Path
 import nbformat
 
 from rlcourse.grading import analysis, sandbox
+from rlcourse.grading import sandbox as sandbox_module   # `sandbox` is also an argument below
 from rlcourse.grading import exercises as known_exercises
 from rlcourse.grading.core import clean_message
 from rlcourse.grading.protocol import ProtocolError, StudentError, StudentGone, StudentTimeout
@@ -55,12 +56,88 @@ def display_path(path) -> str:
     return os.fsencode(str(path)).decode("utf-8", "backslashreplace")
 
 
-def load_submission(path: Path):
-    """``(notebook, error)``: the parsed notebook, or why it cannot be graded."""
+MAX_NOTEBOOK_BYTES = 16 * 2**20   # per submission; the largest solution is under 200 KB
+MAX_CELLS = 10_000                 # the solutions have under 100
+
+
+class Unreadable(Exception):
+    """A submission the grader does not read; the message (for its report) says why."""
+
+
+def read_submission(path, limit=None) -> bytes:
+    """The bytes of `path`: a regular file, not a symbolic link, of at most `limit` bytes
+    (default `MAX_NOTEBOOK_BYTES`); else raises `Unreadable`. A symbolic link (to
+    solutions/, say) is not the student's own work, a FIFO or a device (/dev/zero) would
+    block or never end, a huge file would cost the grader its memory: so lstat first, the
+    size before any read, O_NOFOLLOW and O_NONBLOCK on open, the same file again on the
+    open descriptor, and the read itself bounded (a file may grow meanwhile)."""
+    limit = MAX_NOTEBOOK_BYTES if limit is None else limit
     try:
-        raw = Path(path).read_bytes()
+        before = os.lstat(path)
     except OSError as error:
-        return None, f"cannot read the file: {error.strerror}"
+        raise Unreadable(f"cannot read the file: {error.strerror}") from None
+    _check_file(before, path, limit)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as error:
+        raise Unreadable(f"cannot read the file: {error.strerror}") from None
+    chunks, size = [], 0
+    try:
+        now = os.fstat(fd)
+        if (now.st_dev, now.st_ino) != (before.st_dev, before.st_ino):
+            raise Unreadable("not graded: the file was replaced while it was opened")
+        _check_file(now, path, limit)
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as error:
+        raise Unreadable(f"cannot read the file: {error.strerror}") from None
+    finally:
+        os.close(fd)
+    if size > limit:
+        raise Unreadable(_too_large(f"more than {limit:,}", limit))
+    return b"".join(chunks)
+
+
+def _check_file(info, path, limit):
+    """Raise `Unreadable` unless `info` (an lstat or fstat) is a regular file within `limit`."""
+    import stat
+
+    if stat.S_ISLNK(info.st_mode):
+        try:
+            target = f" (to {display_path(os.readlink(path))[:200]})"
+        except OSError:
+            target = ""
+        raise Unreadable(f"not graded: the file is a symbolic link{target}, not the "
+                         "student's own file")
+    if not stat.S_ISREG(info.st_mode):
+        kinds = [(stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                 (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"),
+                 (stat.S_ISDIR, "a folder")]
+        kind = next((name for test, name in kinds if test(info.st_mode)), "something else")
+        raise Unreadable(f"not graded: it is not a regular file but {kind}")
+    if info.st_size > limit:
+        raise Unreadable(_too_large(f"{info.st_size:,}", limit))
+
+
+def _too_large(size, limit):
+    cap = f"{limit // 2**20} MB ({limit:,} bytes)" if limit >= 2**20 else f"{limit:,} bytes"
+    return (f"not graded: the file is {size} bytes; the grader reads notebooks of at most "
+            f"{cap} (MAX_NOTEBOOK_BYTES): are large outputs or data saved in it?")
+
+
+def load_submission(path: Path):
+    """``(notebook, error)``: the parsed notebook, or why it cannot be graded. The file is
+    read bounded (`read_submission`); its saved outputs are dropped before validation
+    (the cells run afresh, so they are never graded, and validating a million of them
+    would cost the grader seconds)."""
+    try:
+        raw = read_submission(path)
+    except Unreadable as error:
+        return None, str(error)
     try:
         text = raw.decode("utf-8")
         data = json.loads(text)
@@ -69,13 +146,22 @@ def load_submission(path: Path):
     except json.JSONDecodeError as error:
         return None, (f"not a notebook: the file is not valid JSON (line {error.lineno}, "
                       f"column {error.colno}: {error.msg}); was it saved from Jupyter?")
-    del raw
+    except RecursionError:
+        return None, "not a notebook: its JSON is nested too deeply; was it saved from Jupyter?"
+    del raw, text
     if not isinstance(data, dict) or "cells" not in data and "worksheets" not in data:
         return None, "not a notebook: the JSON has no cells"
     version = data.get("nbformat")
     if version != 4:
         return None, (f"unsupported notebook format (nbformat {version!r}); open it in "
                       "JupyterLab and save it again, which writes nbformat 4")
+    cells = data.get("cells")
+    if isinstance(cells, list) and len(cells) > MAX_CELLS:
+        return None, (f"not graded: the notebook has {len(cells):,} cells; the grader reads "
+                      f"notebooks of at most {MAX_CELLS:,}")
+    for cell in cells if isinstance(cells, list) else []:
+        if isinstance(cell, dict) and cell.get("cell_type") == "code":
+            cell["outputs"] = []
     try:
         from nbformat.v4.rwbase import rejoin_lines, strip_transient
 
@@ -130,17 +216,20 @@ def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot
         return _done(report, start)
     exercise = known_exercises()[exercise_id]
     report.update(exercise=exercise_id, max_score=exercise.max_score)
-    report["answers"] = analysis.written_answers(notebook)
+    static = analysis.analyse(notebook, exercise.library)  # bounded: see analysis.bounded
     checks = [(f"{c.problem}: {c.name}", c) for c in exercise.checks]
     report["checks"] = [{"name": name, "problem": c.problem, "points": c.points,
                          "hidden": c.hidden, "passed": False, "message": "not run"}
                         for name, c in checks]
     cells = [cell.source for cell in notebook.cells if cell.cell_type == "code"]
     del notebook
-    trees = analysis.parse(cells)
-    library = analysis.library_use(trees, exercise.library)
-    findings = analysis.tampering(trees)
-    del trees
+    if static["error"]:  # its source could not be analysed within the limits: not run
+        report["error"] = static["error"]
+        for item in report["checks"]:
+            item["message"] = "not run (see the error)"
+        return _done(report, start)
+    report["answers"], library = static["answers"], static["library"]
+    findings = static["findings"]
     grading_tampering = [f for f in findings if f["grading"]]
     report["warnings"] = [f"code cell {f['cell']}, line {f['line']}: {f['what']}"
                           for f in findings if not f["grading"]]
@@ -402,6 +491,7 @@ def grade_many(paths, timeout=120.0, memory_mb=4096, sandbox=True, jobs=1, on_re
     raises `SandboxUnavailable` before anything runs when `sandbox` is asked for and does
     not work here."""
     paths = [Path(p) for p in paths]
+    sandbox_module.check_jobs(jobs)   # before anything runs: one uid per job
     check_sandbox(sandbox)
     known_exercises()  # import the checks (and torch) once, before any worker is forked
     options = dict(timeout=timeout, memory_mb=memory_mb, sandbox_on=sandbox,
@@ -416,38 +506,132 @@ def grade_many(paths, timeout=120.0, memory_mb=4096, sandbox=True, jobs=1, on_re
     jobs = max(1, min(int(jobs), len(paths)))
     if jobs == 1:
         for index, path in enumerate(paths):
-            deliver(index, grade_notebook(path, slot=0, **options))
+            deliver(index, _grade_one(path, 0, options))
     else:
         _parallel(paths, jobs, options, deliver)
     return reports
 
 
-def _parallel(paths, jobs, options, deliver):
-    context = multiprocessing.get_context("fork")
-    tasks, results = context.SimpleQueue(), context.SimpleQueue()
-    for index, path in enumerate(paths):
-        tasks.put((index, str(path)))
-    for _ in range(jobs):
-        tasks.put(None)
-    workers = [context.Process(target=_worker, args=(slot, tasks, results, options),
-                               daemon=True) for slot in range(jobs)]
-    for worker in workers:
-        worker.start()
+class WorkerDied(RuntimeError):
+    """A grading worker process ended, or stopped answering, while it held a notebook."""
+
+
+STUCK_GRACE_S = 900   # beyond --timeout: the sandbox's start, the analysis (at most 300 s)
+
+
+def _grade_one(path, slot, options):
+    """The report of one notebook whatever goes wrong in the grader: an exception while
+    grading it (a grader bug, or a notebook that finds one) becomes that notebook's report
+    and the batch goes on; a rerun grades it again (`rlcourse.grading.report.graded`)."""
     try:
-        done = 0
-        while done < len(paths):
-            index, report = results.get()
-            done += 1
-            deliver(index, report)
+        return grade_notebook(Path(path), slot=slot, **options)
+    except (Exception, SystemExit) as error:  # noqa: BLE001  (reported, not raised)
+        return _grader_failure(path, options, error)
+
+
+def _grader_failure(path, options, error):
+    from rlcourse.grading.report import GRADER_FAILURE
+
+    try:
+        message = str(error)[:500]
+    except Exception:  # noqa: BLE001  (an exception that cannot even be printed)
+        message = "?"
+    report = new_report(path, options["sandbox_on"], None)
+    report["error"] = f"{GRADER_FAILURE}: {type(error).__name__}: {message}"
+    return report
+
+
+def _parallel(paths, jobs, options, deliver):
+    """Grade `paths` in `jobs` forked workers. Each worker is handed one notebook at a time
+    on its own pipe, so this process knows which notebook each one holds: a worker that
+    dies (killed, crashed, out of memory) or holds one notebook past its --timeout by
+    `STUCK_GRACE_S` costs only that notebook, whose report says so, and a new worker takes
+    its slot."""
+    from multiprocessing.connection import wait
+
+    context = multiprocessing.get_context("fork")
+    queue = list(enumerate(paths))[::-1]       # popped from the end: in order
+    workers, left = {}, len(paths)
+    stuck_after = options["timeout"] + STUCK_GRACE_S
+    try:
+        for slot in range(jobs):
+            workers[slot] = _start_worker(context, slot, options, queue)
+        while left:
+            busy = [w for w in workers.values() if w["index"] is not None]
+            soonest = min(w["since"] for w in busy) + stuck_after - time.monotonic()
+            ready = wait([w["pipe"] for w in busy] + [w["process"].sentinel for w in busy],
+                         timeout=max(0.0, soonest))
+            for slot, worker in list(workers.items()):
+                index = worker["index"]
+                stuck = index is not None and time.monotonic() - worker["since"] > stuck_after
+                if index is None or not (stuck or worker["pipe"] in ready
+                                         or worker["process"].sentinel in ready):
+                    continue
+                report = None if stuck and worker["pipe"] not in ready else \
+                    _receive(worker, index)
+                if report is None:  # it died: this notebook is a grader failure
+                    report = _grader_failure(paths[index], options,
+                                             WorkerDied(_ended(worker["process"])))
+                    _stop(worker)
+                    workers[slot] = worker = _start_worker(context, slot, options, [])
+                left -= 1
+                deliver(index, report)
+                _hand_out(worker, queue)
     finally:
-        for worker in workers:
-            if worker.is_alive():
-                worker.kill()
-        for worker in workers:
-            worker.join(timeout=10)
+        for worker in workers.values():
+            _stop(worker)
 
 
-def _worker(slot, tasks, results, options):
+def _start_worker(context, slot, options, queue):
+    mine, theirs = context.Pipe()
+    process = context.Process(target=_worker, args=(slot, theirs, options), daemon=True)
+    process.start()
+    theirs.close()
+    worker = {"process": process, "pipe": mine, "index": None}
+    if queue:
+        _hand_out(worker, queue)
+    return worker
+
+
+def _hand_out(worker, queue):
+    """Give `worker` the next notebook, or tell it to stop when there is none."""
+    task = queue.pop() if queue else None
+    worker["index"] = None if task is None else task[0]
+    worker["since"] = time.monotonic()
+    try:
+        worker["pipe"].send(None if task is None else (task[0], str(task[1])))
+    except OSError:
+        pass  # it died: the next wait sees it end, and its notebook is reported
+
+
+def _receive(worker, index):
+    """The report `worker` sends for notebook `index`, or None when it died instead."""
+    try:
+        got, report = worker["pipe"].recv()
+    except Exception:  # noqa: BLE001  (EOF, a torn or unpicklable message: it is gone)
+        return None
+    return report if got == index and isinstance(report, dict) else None
+
+
+def _ended(process):
+    process.join(timeout=5)
+    code = process.exitcode
+    if code is None:
+        return "its worker process stopped answering (it was stopped)"
+    if code < 0:
+        return f"its worker process was killed by signal {-code}"
+    return f"its worker process ended with exit status {code}"
+
+
+def _stop(worker):
+    process = worker["process"]
+    if process.is_alive():
+        process.kill()
+    process.join(timeout=10)
+    worker["pipe"].close()
+
+
+def _worker(slot, pipe, options):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the batch
     sandbox._zygotes.clear()  # the parent's, copied by fork: not ours to use or close
     try:
@@ -457,15 +641,16 @@ def _worker(slot, tasks, results, options):
     except ImportError:
         pass
     while True:
-        task = tasks.get()
+        try:
+            task = pipe.recv()
+        except EOFError:  # the parent has gone
+            return
         if task is None:
             return
         index, path = task
+        report = _grade_one(path, slot + 1, options)
         try:
-            report = grade_notebook(Path(path), slot=slot + 1, **options)
-        except Exception as error:  # noqa: BLE001  (a grader bug: report it, go on)
-            report = new_report(path, options["sandbox_on"], None)
-            report["error"] = f"the grader failed on this notebook: {type(error).__name__}: " \
-                              f"{error}"
-        results.put((index, report))
+            pipe.send((index, report))
+        except Exception as error:  # noqa: BLE001  (a report that cannot be pickled)
+            pipe.send((index, _grader_failure(path, options, error)))
 
