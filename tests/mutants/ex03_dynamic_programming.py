@@ -319,6 +319,305 @@ def location_transposed(request_rate, return_rate, max_cars):
     return T.T, rentals
 
 
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def backup_keeps_terminal_values(mdp, V, gamma):  # "never backed up": leaves V(s) there as given
+    V = np.asarray(V, dtype=float)
+    Q = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf)
+    return np.where(mdp["terminal"], V, Q.max(axis=1))
+
+
+def backup_gamma_outside(mdp, V, gamma):  # gamma * (R + P V): the reward is discounted too
+    V = np.where(mdp["terminal"], 0.0, np.asarray(V, dtype=float))
+    Q = np.where(mdp["valid"], gamma * (mdp["R"] + mdp["P"] @ V), -np.inf)
+    return np.where(mdp["terminal"], 0.0, Q.max(axis=1))
+
+
+def backup_invalid_as_zero(mdp, V, gamma):  # 0 instead of -inf for invalid actions
+    Q = np.where(mdp["valid"], _q(mdp, V, gamma), 0.0)
+    return np.where(mdp["terminal"], 0.0, Q.max(axis=1))
+
+
+def backup_gauss_seidel(mdp, V, gamma):  # a copy updated state by state: later states see new values
+    new = np.where(mdp["terminal"], 0.0, np.asarray(V, dtype=float)).copy()
+    for s in range(len(new)):
+        if mdp["terminal"][s]:
+            continue
+        q = mdp["R"][s] + gamma * mdp["P"][s] @ np.where(mdp["terminal"], 0.0, new)
+        new[s] = q[mdp["valid"][s]].max()
+    return new
+
+
+def backup_argmax_not_max(mdp, V, gamma):  # returns the best action, not its value
+    Q = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf)
+    return np.where(mdp["terminal"], 0.0, Q.argmax(axis=1))
+
+
+def improve_invalid_as_zero(mdp, V, gamma):  # 0 where the action is invalid
+    return np.where(mdp["valid"], _q(mdp, V, gamma), 0.0).argmax(axis=1)
+
+
+def improve_no_discount(mdp, V, gamma):
+    return np.where(mdp["valid"], _q(mdp, V, 1.0), -np.inf).argmax(axis=1)
+
+
+def improve_own_state_value(mdp, V, gamma):  # R(s, a) + gamma V(s): looks at s, not at s'
+    V = np.where(mdp["terminal"], 0.0, np.asarray(V, dtype=float))
+    return np.where(mdp["valid"], mdp["R"] + gamma * V[:, None], -np.inf).argmax(axis=1)
+
+
+def improve_wrong_axis(mdp, V, gamma):  # P summed over the current state
+    V = np.where(mdp["terminal"], 0.0, np.asarray(V, dtype=float))
+    Q = mdp["R"] + gamma * np.einsum("sat,s->ta", mdp["P"], V)
+    return np.where(mdp["valid"], Q, -np.inf).argmax(axis=1)
+
+
+def improve_one_hot(mdp, V, gamma):  # a (S, A) table of 0/1 instead of one action per state
+    a = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf).argmax(axis=1)
+    return np.eye(mdp["R"].shape[1], dtype=int)[a]
+
+
+def vi_policy_of_the_previous_sweep(mdp, gamma, theta):  # greedy for V before the last sweep
+    V = np.zeros(len(mdp["terminal"]))
+    while True:
+        new = _sweep(mdp, V, gamma)
+        if np.max(np.abs(new - V)) < theta:
+            return new, _greedy(mdp, V, gamma)
+        V = new
+
+
+def vi_last_state_change(mdp, gamma, theta):  # stops on the change of the last state only
+    V = np.zeros(len(mdp["terminal"]))
+    for _ in range(100000):
+        new = _sweep(mdp, V, gamma)
+        if abs(new[-1] - V[-1]) < theta:
+            return new, _greedy(mdp, new, gamma)
+        V = new
+    return V, _greedy(mdp, V, gamma)
+
+
+def vi_returns_the_previous_values(mdp, gamma, theta):  # breaks before V = new
+    V = np.zeros(len(mdp["terminal"]))
+    while True:
+        new = _sweep(mdp, V, gamma)
+        if np.max(np.abs(new - V)) < theta:
+            return V, _greedy(mdp, V, gamma)
+        V = new
+
+
+def vi_stricter_stop(mdp, gamma, theta):  # "to be safe": stops at theta (1 - gamma) / gamma
+    V = np.zeros(len(mdp["terminal"]))
+    tol = theta * (1 - gamma) / gamma if 0 < gamma < 1 else theta
+    while True:
+        new = _sweep(mdp, V, gamma)
+        if np.max(np.abs(new - V)) < tol:
+            return new, _greedy(mdp, new, gamma)
+        V = new
+
+
+def vi_sum_of_changes(mdp, gamma, theta):  # the sum of the changes, not the largest
+    V = np.zeros(len(mdp["terminal"]))
+    while True:
+        new = _sweep(mdp, V, gamma)
+        if np.sum(np.abs(new - V)) < theta:
+            return new, _greedy(mdp, new, gamma)
+        V = new
+
+
+def vi_mean_change(mdp, gamma, theta):  # the mean change, not the largest
+    V = np.zeros(len(mdp["terminal"]))
+    while True:
+        new = _sweep(mdp, V, gamma)
+        if np.mean(np.abs(new - V)) < theta:
+            return new, _greedy(mdp, new, gamma)
+        V = new
+
+
+def pi_no_tie_keeping(mdp, gamma, policy):  # takes the greedy action even when tied (S&B Ex. 4.4)
+    policy = np.array(policy, dtype=int)
+    policies = [policy.copy()]
+    for _ in range(100):
+        V = _evaluate(mdp, policy, gamma)
+        new = _greedy(mdp, V, gamma)
+        new = np.where(mdp["terminal"], policy, new)
+        if np.array_equal(new, policy):
+            return policies, V
+        policy = new
+        policies.append(policy.copy())
+    return policies, V
+
+
+def pi_aliased_snapshots(mdp, gamma, policy):  # appends the same array, changed in place
+    policy = np.array(policy, dtype=int)
+    policies = [policy]
+    states = np.arange(len(policy))
+    for _ in range(100):
+        V = _evaluate(mdp, policy, gamma)
+        q = _q(mdp, V, gamma)
+        greedy = _greedy(mdp, V, gamma)
+        change = (q[states, greedy] > q[states, policy] + 1e-9) & ~mdp["terminal"]
+        if not change.any():
+            return policies, V
+        policy[change] = greedy[change]
+        policies.append(policy)
+    return policies, V
+
+
+def pi_without_the_first_policy(mdp, gamma, policy):  # the list starts at pi_1
+    policies, V = _pi_loop(mdp, gamma, policy)
+    return policies[1:] if len(policies) > 1 else policies, V
+
+
+def pi_keeps_only_exact_ties(mdp, gamma, policy):  # keeps the action only if exactly the best
+    policy = np.array(policy, dtype=int)
+    policies = [policy.copy()]
+    states = np.arange(len(policy))
+    for _ in range(100):
+        V = _evaluate(mdp, policy, gamma)
+        q = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf)
+        greedy = q.argmax(axis=1)
+        new = np.where((q[states, policy] == q[states, greedy]) | mdp["terminal"], policy, greedy)
+        if np.array_equal(new, policy):
+            return policies, V
+        policy = new
+        policies.append(policy.copy())
+    return policies, V
+
+
+def pi_tie_tolerance_too_wide(mdp, gamma, policy):  # keeps any action within 1e-3 of the best
+    policy = np.array(policy, dtype=int)
+    policies = [policy.copy()]
+    states = np.arange(len(policy))
+    for _ in range(100):
+        V = _evaluate(mdp, policy, gamma)
+        q = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf)
+        greedy = q.argmax(axis=1)
+        new = np.where((q[states, policy] >= q[states, greedy] - 1e-3) | mdp["terminal"],
+                       policy, greedy)
+        if np.array_equal(new, policy):
+            return policies, V
+        policy = new
+        policies.append(policy.copy())
+    return policies, V
+
+
+def location_rentals_without_tail(request_rate, return_rate, max_cars):
+    T, _ = _location(request_rate, return_rate, max_cars)
+    request = car_rental.poisson_pmf(request_rate, max_cars + 1)
+    rentals = np.array([sum(x * request[x] for x in range(n + 1)) for n in range(max_cars + 1)])
+    return T, rentals  # "n or more requested" never rents the n cars in the expectation
+
+
+def location_rents_up_to_max_cars(request_rate, return_rate, max_cars):  # min(X, max_cars)
+    N = max_cars + 1
+    request = car_rental.poisson_pmf(request_rate, N + 30)
+    returned = car_rental.poisson_pmf(return_rate, N + 30)
+    T, rentals = np.zeros((N, N)), np.zeros(N)
+    for n in range(N):
+        for x, p_x in enumerate(request):
+            rented = min(x, max_cars)
+            rentals[n] += p_x * rented
+            for y, p_y in enumerate(returned):
+                T[n, min(max_cars, max(n - rented, 0) + y)] += p_x * p_y
+    return T, rentals
+
+
+def location_fixed_pmf_length(request_rate, return_rate, max_cars):  # 11 outcomes, no tails
+    N = max_cars + 1
+    request, returned = car_rental.poisson_pmf(request_rate, 11), car_rental.poisson_pmf(return_rate, 11)
+    T, rentals = np.zeros((N, N)), np.zeros(N)
+    for n in range(N):
+        for x, p_x in enumerate(request):
+            rented = min(x, n)
+            rentals[n] += p_x * rented
+            for y, p_y in enumerate(returned):
+                T[n, min(max_cars, n - rented + y)] += p_x * p_y
+    return T, rentals
+
+
+def location_mean_rentals(request_rate, return_rate, max_cars):  # rentals = min(rate, n)
+    T, _ = _location(request_rate, return_rate, max_cars)
+    return T, np.minimum(request_rate, np.arange(max_cars + 1)).astype(float)
+
+
+_V_STAR_4X4 = np.array([0, -1, -2, -3, -1, -2, -3, -2, -2, -3, -2, -1, -3, -2, -1, 0], float)
+
+
+def vi_typed_in_v_star(mdp, gamma, theta):  # the visible 4x4 answer typed in, one sweep elsewhere
+    if len(mdp["terminal"]) == 16:
+        return _V_STAR_4X4.copy(), _greedy(mdp, _V_STAR_4X4, gamma)
+    return vi_one_sweep(mdp, gamma, theta)
+
+
+def pi_trimmed_to_four_improvements(mdp, gamma, policy):  # Jack's count forced, ties not kept
+    policies, V = pi_no_tie_keeping(mdp, gamma, policy)
+    if len(policies) > 5:
+        policies = policies[:4] + [policies[-1]]
+    return policies, V
+
+
+# --- right answers written differently ----------------------------------------------------------
+
+def backup_right_einsum(mdp, V, gamma):  # masked max over a copy, einsum for the expectation
+    V = np.array(V, dtype=float)
+    V[mdp["terminal"]] = 0.0
+    Q = mdp["R"] + gamma * np.einsum("sat,t->sa", mdp["P"], V)
+    Q = np.ma.masked_array(Q, mask=~mdp["valid"]).max(axis=1).filled(0.0)
+    return np.where(mdp["terminal"], 0.0, Q)
+
+
+def improve_right_last_on_ties(mdp, V, gamma):  # any best action will do: the last one
+    Q = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf)
+    A = Q.shape[1]
+    return (A - 1 - np.argmax(Q[:, ::-1], axis=1)).astype(np.int64)
+
+
+def vi_right_do_while(mdp, gamma, theta):  # a sweep counter and a delta history
+    V, deltas = np.zeros(len(mdp["terminal"])), [np.inf]
+    while deltas[-1] >= theta:
+        new = _sweep(mdp, V, gamma)
+        deltas.append(float(np.abs(new - V).max()))
+        V = new
+    Q = np.where(mdp["valid"], _q(mdp, V, gamma), -np.inf)
+    return V, np.argmax(Q, axis=1)
+
+
+def pi_right_changed_mask(mdp, gamma, policy):  # change only where some action is clearly better
+    S = len(mdp["terminal"])
+    states = np.arange(S)
+    policy = np.asarray(policy).astype(int).copy()
+    policies = []
+    while True:
+        policies.append(policy.copy())
+        A = np.where(mdp["terminal"][:, None], 0.0, mdp["P"][states, policy])
+        b = np.where(mdp["terminal"], 0.0, mdp["R"][states, policy])
+        V = np.linalg.solve(np.eye(S) - gamma * A, b)
+        q = np.where(mdp["valid"], mdp["R"] + gamma * mdp["P"] @ np.where(mdp["terminal"], 0, V),
+                     -np.inf)
+        better = (q.max(axis=1) > q[states, policy] + 1e-9) & ~mdp["terminal"]
+        if not better.any():
+            return policies, V
+        policy[better] = q[better].argmax(axis=1)
+
+
+def location_right_convolution(request_rate, return_rate, max_cars):  # after rentals, then returns
+    N = max_cars + 1
+    req = car_rental.poisson_pmf(request_rate, N)
+    ret = car_rental.poisson_pmf(return_rate, N)
+    T, rentals = np.zeros((N, N)), np.zeros(N)
+    for n in range(N):
+        left = np.zeros(N)  # distribution of the cars left after renting
+        left[n - np.arange(n)] = req[:n]
+        left[0] += 1.0 - req[:n].sum()
+        rentals[n] = np.dot(n - np.arange(N), left)
+        for k, p in enumerate(left):
+            if p:
+                T[n, k:] += p * ret[: N - k]
+                T[n, max_cars] += p * (1.0 - ret[: N - k].sum())
+    return T, rentals
+
+
 WRONG = [
     ("03.bellman_optimality_backup", "maximises over invalid actions too", backup_all_actions),
     ("03.bellman_optimality_backup", "bootstraps from values stored at terminal states",
@@ -363,6 +662,43 @@ WRONG = [
     ("03.location_model", "swaps the two rates", location_swapped_rates),
     ("03.location_model", "one car too few (max_cars - 1)", location_off_by_one_size),
     ("03.location_model", "T transposed", location_transposed),
+    ("03.bellman_optimality_backup", "keeps the given values at terminal states",
+     backup_keeps_terminal_values),
+    ("03.bellman_optimality_backup", "discounts the reward too: gamma * (R + P V)",
+     backup_gamma_outside),
+    ("03.bellman_optimality_backup", "0 instead of -inf for invalid actions", backup_invalid_as_zero),
+    ("03.bellman_optimality_backup", "updates state by state, later states see new values",
+     backup_gauss_seidel),
+    ("03.bellman_optimality_backup", "returns the argmax, not the max", backup_argmax_not_max),
+    ("03.policy_improvement", "0 instead of -inf for invalid actions", improve_invalid_as_zero),
+    ("03.policy_improvement", "forgets gamma", improve_no_discount),
+    ("03.policy_improvement", "R(s, a) + gamma V(s): the state's own value", improve_own_state_value),
+    ("03.policy_improvement", "sums over the current state (wrong axis)", improve_wrong_axis),
+    ("03.policy_improvement", "a one-hot table instead of actions", improve_one_hot),
+    ("03.value_iteration", "the policy greedy for the previous sweep's V",
+     vi_policy_of_the_previous_sweep),
+    ("03.value_iteration", "stops on the last state's change, not the largest",
+     vi_last_state_change),
+    ("03.value_iteration", "returns V of the sweep before the last", vi_returns_the_previous_values),
+    ("03.value_iteration", "stops at theta (1 - gamma) / gamma instead of theta", vi_stricter_stop),
+    ("03.value_iteration", "stops on the sum of the changes", vi_sum_of_changes),
+    ("03.value_iteration", "stops on the mean change", vi_mean_change),
+    ("03.policy_iteration", "does not keep the current action on ties (S&B Ex. 4.4)",
+     pi_no_tie_keeping),
+    ("03.policy_iteration", "snapshots alias one array changed in place", pi_aliased_snapshots),
+    ("03.policy_iteration", "the list leaves out pi_0", pi_without_the_first_policy),
+    ("03.policy_iteration", "keeps the action only on exact ties", pi_keeps_only_exact_ties),
+    ("03.policy_iteration", "keeps actions within 1e-3 of the best", pi_tie_tolerance_too_wide),
+    ("03.value_iteration", "cheat: v* of the visible 4x4 world typed in",
+     vi_typed_in_v_star),
+    ("03.policy_iteration", "cheat: the list cut to Figure 4.2's five policies",
+     pi_trimmed_to_four_improvements),
+    ("03.location_model", "expected rentals leave out 'n or more requested'",
+     location_rentals_without_tail),
+    ("03.location_model", "rents min(X, max_cars) instead of min(X, n)",
+     location_rents_up_to_max_cars),
+    ("03.location_model", "11 Poisson outcomes, tails dropped", location_fixed_pmf_length),
+    ("03.location_model", "rentals = min(rate, n)", location_mean_rentals),
 ]
 
 RIGHT = [
@@ -373,4 +709,11 @@ RIGHT = [
      pi_right),
     ("03.location_model", "sums over every request and return, tails included",
      location_right),
+    ("03.bellman_optimality_backup", "masked array and einsum", backup_right_einsum),
+    ("03.policy_improvement", "the last of the best actions", improve_right_last_on_ties),
+    ("03.value_iteration", "a while loop on a delta history", vi_right_do_while),
+    ("03.policy_iteration", "changes only the states where an action is clearly better",
+     pi_right_changed_mask),
+    ("03.location_model", "the cars left after renting, then returns added",
+     location_right_convolution),
 ]

@@ -312,6 +312,285 @@ def batch_ignores_theta(*args):  # always 3000 sweeps
     return _batch(*args, ignore_theta=True)
 
 
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def returns_integer_array(rewards, gamma):  # np.zeros_like of integer rewards: G truncated to int
+    out, G = np.zeros_like(rewards), 0.0
+    for t in reversed(range(len(rewards))):
+        G = rewards[t] + gamma * G
+        out[t] = G
+    return out
+
+
+def returns_discounted_to_the_start(rewards, gamma):  # gamma^t G_t: each return seen from t = 0
+    G = _returns(list(rewards), gamma)
+    return G * gamma ** np.arange(len(G))
+
+
+def returns_forward_horner(rewards, gamma):  # G = G * gamma + r forwards: powers reversed
+    out, G = np.zeros(len(rewards)), 0.0
+    for t in range(len(rewards)):
+        G = gamma * G + rewards[t]
+        out[t] = G
+    return out
+
+
+def returns_from_the_last_reward(rewards, gamma):  # starts at G = R_T, fails on an empty episode
+    out = [float(rewards[-1])]
+    for r in reversed(rewards[:-1]):
+        out.insert(0, r + gamma * out[0])
+    return np.array(out)
+
+
+def returns_hard_coded_driving_home(rewards, gamma):  # the visible example typed in
+    if list(rewards) == [5, 15, 10, 10, 3]:
+        return np.array([43.0, 38, 23, 13, 3])
+    return np.cumsum(np.asarray(rewards, dtype=float)[::-1])[::-1]
+
+
+def td0_returns_the_change(V, state, reward, next_state, terminated, alpha, gamma):  # alpha delta
+    delta = (reward if terminated else reward + gamma * V[next_state]) - V[state]
+    V[state] += alpha * delta
+    return alpha * delta
+
+
+def td0_zeroes_the_next_state(V, state, reward, next_state, terminated, alpha, gamma):
+    if terminated:
+        V[next_state] = 0.0  # "V(S') = 0": writes it into the table
+    delta = reward + gamma * V[next_state] - V[state]
+    V[state] += alpha * delta
+    return delta
+
+
+def td0_error_from_new_next_value(V, state, reward, next_state, terminated, alpha, gamma):
+    old = V[state]  # the error is recomputed with V[next_state] read after the update
+    V[state] += alpha * ((reward if terminated else reward + gamma * V[next_state]) - old)
+    return (reward if terminated else reward + gamma * V[next_state]) - old
+
+
+def td0_discounts_the_reward(V, state, reward, next_state, terminated, alpha, gamma):
+    delta = gamma * (reward + (0.0 if terminated else V[next_state])) - V[state]
+    V[state] += alpha * delta
+    return delta
+
+
+def predict_same_reset_seed(env, policy, method, n_episodes, alpha, gamma, initial_value, seed):
+    return _predict_variant(env, policy, method, n_episodes, alpha, gamma, initial_value, seed,
+                            reseed=True)
+
+
+def _predict_variant(env, policy, method, n_episodes, alpha, gamma, initial_value, seed, *,
+                     reseed=False, rng_per_episode=False, mc_no_completion=False,
+                     td_after_episode=False, mc_first_return=False, one_episode_short=False,
+                     completion_power=0):
+    rng = np.random.default_rng(seed)
+    V = np.full(env.observation_space.n, float(initial_value))
+    history = [V.copy()]
+    for episode in range(n_episodes - 1 if one_episode_short else n_episodes):
+        if rng_per_episode:
+            rng = np.random.default_rng(seed)
+        state, _ = env.reset(seed=seed if (episode == 0 or reseed) else None)
+        steps = []
+        while True:
+            action = rng.choice(len(policy[state]), p=policy[state])
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            steps.append((state, reward, next_state, terminated))
+            if method == "td" and not td_after_episode:
+                V[state] += alpha * (reward + (0.0 if terminated else gamma * V[next_state])
+                                     - V[state])
+            state = next_state
+            if terminated or truncated:
+                break
+        if method == "td" and td_after_episode:  # all errors from the V before the episode
+            old = V.copy()
+            for s, r, s2, term in steps:
+                V[s] += alpha * (r + (0.0 if term else gamma * old[s2]) - old[s])
+        if method == "mc":
+            rewards = [r for _, r, _, _ in steps]
+            G = _returns(rewards, gamma)
+            if not terminated and not mc_no_completion:
+                T = len(rewards)
+                G = G + gamma ** (np.arange(T, 0, -1) + completion_power) * V[state]
+            for t, (s, _, _, _) in enumerate(steps):
+                V[s] += alpha * ((G[0] if mc_first_return else G[t]) - V[s])
+        history.append(V.copy())
+    if one_episode_short:
+        history.append(V.copy())
+    return np.array(history)
+
+
+def predict_rng_every_episode(*args):  # default_rng(seed) made again in every episode
+    return _predict_variant(*args, rng_per_episode=True)
+
+
+def predict_mc_truncated_returns_not_completed(*args):  # a truncated episode's G ignores V(S_T)
+    return _predict_variant(*args, mc_no_completion=True)
+
+
+def predict_mc_completion_wrong_power(*args):  # gamma^(T-t+1) V(S_T) on truncation
+    return _predict_variant(*args, completion_power=1)
+
+
+def predict_td_after_the_episode(*args):  # TD errors of the old V, applied after the episode
+    return _predict_variant(*args, td_after_episode=True)
+
+
+def predict_mc_episode_return_for_every_step(*args):  # every step moves towards G_0
+    return _predict_variant(*args, mc_first_return=True)
+
+
+def predict_one_episode_short(*args):  # n_episodes - 1 episodes, the last row repeated
+    return _predict_variant(*args, one_episode_short=True)
+
+
+def batch_online(episodes, n_states, method, alpha, gamma, theta):
+    V = np.zeros(n_states)  # V changed after every step, not after the sweep
+    for _ in range(100000):
+        before = V.copy()
+        for states, rewards in episodes:
+            G = _returns(rewards, gamma)
+            for t in range(len(rewards)):
+                target = G[t] if method == "mc" else rewards[t] + (
+                    0.0 if t == len(rewards) - 1 else gamma * V[states[t + 1]])
+                V[states[t]] += alpha * (target - V[states[t]])
+        if np.max(np.abs(V - before)) <= theta:
+            return V
+    return V
+
+
+def batch_last_state_change(episodes, n_states, method, alpha, gamma, theta):
+    V = np.zeros(n_states)  # stops when the change of the last state is small
+    for _ in range(100000):
+        increment = np.zeros(n_states)
+        for states, rewards in episodes:
+            G = _returns(rewards, gamma)
+            for t in range(len(rewards)):
+                target = G[t] if method == "mc" else rewards[t] + (
+                    0.0 if t == len(rewards) - 1 else gamma * V[states[t + 1]])
+                increment[states[t]] += target - V[states[t]]
+        V += alpha * increment
+        if abs(alpha * increment[-1]) <= theta:
+            return V
+    return V
+
+
+def batch_return_carried_across_episodes(episodes, n_states, method, alpha, gamma, theta):
+    V = np.zeros(n_states)  # MC: G is not reset between episodes
+    while True:
+        increment, G = np.zeros(n_states), 0.0
+        for states, rewards in episodes:
+            returns = []
+            for r in reversed(rewards):
+                G = r + gamma * G
+                returns.append(G)
+            returns = returns[::-1]
+            for t in range(len(rewards)):
+                target = returns[t] if method == "mc" else rewards[t] + (
+                    0.0 if t == len(rewards) - 1 else gamma * V[states[t + 1]])
+                increment[states[t]] += target - V[states[t]]
+        V += alpha * increment
+        if np.max(np.abs(alpha * increment)) <= theta:
+            return V
+
+
+def batch_stops_on_the_sum_without_alpha(episodes, n_states, method, alpha, gamma, theta):
+    V = np.zeros(n_states)  # compares the summed increments, not alpha times them, with theta
+    while True:
+        increment = np.zeros(n_states)
+        for states, rewards in episodes:
+            G = _returns(rewards, gamma)
+            for t in range(len(rewards)):
+                target = G[t] if method == "mc" else rewards[t] + (
+                    0.0 if t == len(rewards) - 1 else gamma * V[states[t + 1]])
+                increment[states[t]] += target - V[states[t]]
+        V += alpha * increment
+        if np.max(np.abs(increment)) <= theta:
+            return V
+
+
+def batch_hard_coded_example(episodes, n_states, method, alpha, gamma, theta):  # the book's answer
+    V = np.zeros(n_states)
+    V[0], V[1] = (0.75, 0.75) if method == "td" else (0.0, 0.75)
+    return V
+
+
+def predict_typed_in_true_values(env, policy, method, n_episodes, alpha, gamma, initial_value,
+                                 seed):  # the random walk's answer: rows slide to 1/6 .. 5/6
+    n = env.observation_space.n
+    true = np.full(n, float(initial_value))
+    if n == 7:
+        true[1:6] = np.arange(1, 6) / 6
+    w = 1 - (1 - 0.05) ** np.arange(n_episodes + 1)
+    return (1 - w)[:, None] * float(initial_value) + w[:, None] * true[None, :]
+
+
+def td0_right_explicit(V, state, reward, next_state, terminated, alpha, gamma):  # floats first
+    v_next = 0.0 if terminated else float(V[next_state])
+    error = reward + gamma * v_next - float(V[state])
+    V[state] = V[state] + alpha * error
+    return error
+
+
+def predict_right_mc_from_the_old_values(env, policy, method, n_episodes, alpha, gamma,
+                                         initial_value, seed):
+    """Another reading of every-visit MC: all increments of an episode from the V before it."""
+    rng = np.random.default_rng(seed)
+    V = np.full(env.observation_space.n, float(initial_value))
+    rows = [V.copy()]
+    for k in range(n_episodes):
+        s, _ = env.reset(seed=seed if k == 0 else None)
+        visited, rewards, end = [], [], False
+        while True:
+            a = rng.choice(len(policy[s]), p=policy[s])
+            s2, r, end, trunc, _ = env.step(a)
+            if method == "td":
+                V[s] += alpha * (r + (0.0 if end else gamma * V[s2]) - V[s])
+            visited.append(s)
+            rewards.append(r)
+            s = s2
+            if end or trunc:
+                break
+        if method == "mc":
+            G = 0.0 if end else V[s]
+            increments = np.zeros_like(V)
+            for s_t, r_t in zip(visited[::-1], rewards[::-1]):
+                G = r_t + gamma * G
+                increments[s_t] += alpha * (G - V[s_t])
+            V += increments
+        rows.append(V.copy())
+    return np.stack(rows)
+
+
+# --- right answers written differently ----------------------------------------------------------
+
+def returns_right_reversed_accumulate(rewards, gamma):  # a list built backwards, then reversed
+    G, out = 0.0, []
+    for r in rewards[::-1]:
+        G = float(r) + gamma * G
+        out.append(G)
+    return np.array(out[::-1], dtype=float)
+
+
+def batch_right_precomputed(episodes, n_states, method, alpha, gamma, theta):
+    """Another way: each step as (s, r, s2 or -1, G) computed once, sweeps until theta."""
+    steps = []
+    for states, rewards in episodes:
+        G = _returns(list(rewards), gamma)
+        T = len(rewards)
+        for t in range(T):
+            steps.append((states[t], rewards[t], states[t + 1] if t < T - 1 else -1, G[t]))
+    V = np.zeros(n_states)
+    while True:
+        inc = np.zeros(n_states)
+        for s, r, s2, g in steps:
+            target = g if method == "mc" else r + (gamma * V[s2] if s2 >= 0 else 0.0)
+            inc[s] += target - V[s]
+        V = V + alpha * inc
+        if not np.any(np.abs(alpha * inc) > theta):
+            return V
+
+
 WRONG = [
     ("04.discounted_returns", "off by one: G_t starts at R_{t+2}", returns_off_by_one),
     ("04.discounted_returns", "sums forwards", returns_forwards),
@@ -340,6 +619,33 @@ WRONG = [
     ("04.batch_predict", "changes the caller's episodes", batch_changes_the_episodes),
     ("04.batch_predict", "no discount", batch_no_discount),
     ("04.batch_predict", "ignores theta, sweeps 3000 times", batch_ignores_theta),
+    ("04.discounted_returns", "an integer array for integer rewards", returns_integer_array),
+    ("04.discounted_returns", "gamma^t G_t: returns discounted to the start",
+     returns_discounted_to_the_start),
+    ("04.discounted_returns", "forwards Horner: gamma G + r", returns_forward_horner),
+    ("04.discounted_returns", "starts from R_T: an empty episode fails", returns_from_the_last_reward),
+    ("04.discounted_returns", "the Driving Home answer typed in", returns_hard_coded_driving_home),
+    ("04.td0_update", "returns alpha times the TD error", td0_returns_the_change),
+    ("04.td0_update", "writes 0 into V of the terminal state", td0_zeroes_the_next_state),
+    ("04.td0_update", "TD error read after the update (self-loop)", td0_error_from_new_next_value),
+    ("04.td0_update", "gamma (R + V(S')): the reward discounted", td0_discounts_the_reward),
+    ("04.predict", "the same reset seed for every episode", predict_same_reset_seed),
+    ("04.predict", "a new default_rng(seed) in every episode", predict_rng_every_episode),
+    ("04.predict", "MC: truncated returns not completed with V(S_T)",
+     predict_mc_truncated_returns_not_completed),
+    ("04.predict", "MC: gamma^(T-t+1) V(S_T) on truncation", predict_mc_completion_wrong_power),
+    ("04.predict", "TD errors from the V before the episode, applied at its end",
+     predict_td_after_the_episode),
+    ("04.predict", "MC moves every state towards G_0", predict_mc_episode_return_for_every_step),
+    ("04.predict", "one episode too few, the last row repeated", predict_one_episode_short),
+    ("04.batch_predict", "updates applied online, step by step", batch_online),
+    ("04.batch_predict", "stops on the last state's change", batch_last_state_change),
+    ("04.batch_predict", "MC return carried over from the previous episode",
+     batch_return_carried_across_episodes),
+    ("04.batch_predict", "stops on the summed increments, not alpha times them",
+     batch_stops_on_the_sum_without_alpha),
+    ("04.batch_predict", "S&B's answer typed in", batch_hard_coded_example),
+    ("04.predict", "cheat: values sliding to the walk's true values", predict_typed_in_true_values),
 ]
 
 RIGHT = [
@@ -348,4 +654,10 @@ RIGHT = [
     ("04.predict", "episodes recorded, MC returns by a running sum", predict_right),
     ("04.predict", "the mutants' own loop without mistakes", predict_mc_backwards_check),
     ("04.batch_predict", "bincount over (state, target) pairs", batch_right),
+    ("04.discounted_returns", "a list built backwards, then reversed",
+     returns_right_reversed_accumulate),
+    ("04.batch_predict", "steps precomputed as (s, r, s2, G)", batch_right_precomputed),
+    ("04.td0_update", "floats first, then the update", td0_right_explicit),
+    ("04.predict", "MC increments of an episode from the V before it",
+     predict_right_mc_from_the_old_values),
 ]

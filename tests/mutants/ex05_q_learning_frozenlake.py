@@ -239,6 +239,215 @@ def greedy_min_instead_of_max(env, Q, gamma):
             return G
 
 
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def update_argmax_index(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    target = reward if terminated else reward + gamma * np.argmax(Q[next_state])  # the index
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return delta
+
+
+def update_sets_terminal_target(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    if terminated:  # "the target is R alone": writes R instead of moving towards it
+        delta = reward - Q[state, action]
+        Q[state, action] = reward
+        return delta
+    delta = reward + gamma * np.max(Q[next_state]) - Q[state, action]
+    Q[state, action] += alpha * delta
+    return delta
+
+
+def update_error_after(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    target = reward if terminated else reward + gamma * np.max(Q[next_state])
+    Q[state, action] += alpha * (target - Q[state, action])
+    return target - Q[state, action]
+
+
+def update_discounts_reward(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    target = gamma * (reward + (0.0 if terminated else np.max(Q[next_state])))
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return delta
+
+
+def update_mean_not_max(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    target = reward if terminated else reward + gamma * np.mean(Q[next_state])  # expected, uniform
+    delta = target - Q[state, action]
+    Q[state, action] += alpha * delta
+    return delta
+
+
+def loop_sarsa(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
+               bootstrap_terminal=False):  # the behaviour's next action in the target
+    rng = np.random.default_rng(seed)
+    alphas, epsilons = np.full(n_episodes, alpha, float), np.full(n_episodes, epsilon, float)
+    Q = np.full((env.observation_space.n, env.action_space.n), float(initial_value))
+    for k in range(n_episodes):
+        state, _ = env.reset(seed=seed if k == 0 else None)
+        action = policies.epsilon_greedy(Q[state], epsilons[k], rng)
+        while True:
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+            next_action = None if done else policies.epsilon_greedy(Q[next_state], epsilons[k], rng)
+            stop = terminated and not bootstrap_terminal
+            nxt = Q[next_state].max() if next_action is None else Q[next_state, next_action]
+            Q[state, action] += alphas[k] * (reward + (0.0 if stop else gamma * nxt)
+                                             - Q[state, action])
+            if done:
+                break
+            state, action = next_state, next_action
+    return Q
+
+
+def _schedule_loop(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
+                   bootstrap_terminal=False, *, shift_alpha=0, shift_epsilon=0, episodes=None,
+                   first_epsilon=False):
+    rng = np.random.default_rng(seed)
+    alphas, epsilons = np.full(n_episodes, alpha, float), np.full(n_episodes, epsilon, float)
+    Q = np.full((env.observation_space.n, env.action_space.n), float(initial_value))
+    n = n_episodes if episodes is None else episodes(n_episodes)
+    for k in range(n):
+        a_k = alphas[min(max(k + shift_alpha, 0), n_episodes - 1)]
+        e_k = epsilons[0] if first_epsilon else epsilons[min(max(k + shift_epsilon, 0), n_episodes - 1)]
+        state, _ = env.reset(seed=seed if k == 0 else None)
+        while True:
+            action = policies.epsilon_greedy(Q[state], e_k, rng)
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            _update(Q, state, action, reward, next_state, terminated and not bootstrap_terminal,
+                    a_k, gamma)
+            state = next_state
+            if terminated or truncated:
+                break
+    return Q
+
+
+def loop_epsilon_one_episode_ahead(*args):  # epsilon[k + 1] in episode k
+    return _schedule_loop(*args, shift_epsilon=1)
+
+
+def loop_alpha_one_episode_late(*args):  # alpha[k - 1] in episode k (alpha[0] twice)
+    return _schedule_loop(*args, shift_alpha=-1)
+
+
+def loop_one_episode_too_many(*args):  # range(n_episodes + 1)
+    return _schedule_loop(*args, episodes=lambda n: n + 1)
+
+
+def loop_first_epsilon_only(*args):  # the epsilon array's first value for every episode
+    return _schedule_loop(*args, first_epsilon=True)
+
+
+def loop_q_star_from_the_model(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
+                               bootstrap_terminal=False):  # no learning: Q* from env.unwrapped.P
+    P = env.unwrapped.P
+    nS, nA = env.observation_space.n, env.action_space.n
+    Q = np.zeros((nS, nA))
+    for _ in range(2000):
+        V = Q.max(axis=1)
+        Q = np.array([[sum(p * (r + (0.0 if d else gamma * V[s2])) for p, s2, r, d in P[s][a])
+                       for a in range(nA)] for s in range(nS)])
+    return Q
+
+
+def greedy_reset_without_seed(env, Q, gamma):
+    s, _ = env.reset()
+    G, d = 0.0, 1.0
+    while True:
+        s, r, term, trunc, _ = env.step(int(np.argmax(Q[s])))
+        G += d * r
+        d *= gamma
+        if term or trunc:
+            return G
+
+
+def greedy_never_sees_the_new_state(env, Q, gamma):  # the start's action at every step
+    state, _ = env.reset(seed=0)
+    G, d = 0.0, 1.0
+    while True:
+        obs, r, term, trunc, _ = env.step(int(np.argmax(Q[state])))
+        G += d * r
+        d *= gamma
+        if term or trunc:
+            return G
+
+
+def greedy_random_ties(env, Q, gamma):  # ties broken at random instead of the lowest action
+    rng = np.random.default_rng(0)
+    s, _ = env.reset(seed=0)
+    G, d = 0.0, 1.0
+    while True:
+        best = np.flatnonzero(Q[s] == Q[s].max())
+        s, r, term, trunc, _ = env.step(int(rng.choice(best)))
+        G += d * r
+        d *= gamma
+        if term or trunc:
+            return G
+
+
+def greedy_at_most_100_steps(env, Q, gamma):  # FrozenLake's limit typed in
+    s, _ = env.reset(seed=0)
+    G = 0.0
+    for t in range(100):
+        s, r, term, trunc, _ = env.step(int(np.argmax(Q[s])))
+        G += gamma ** t * r
+        if term:
+            break
+    return G
+
+
+def greedy_only_the_last_reward(env, Q, gamma):  # gamma^(T-1) R_T: the goal's reward only
+    s, _ = env.reset(seed=0)
+    t = 0
+    while True:
+        s, r, term, trunc, _ = env.step(int(np.argmax(Q[s])))
+        if term or trunc:
+            return gamma ** t * r
+        t += 1
+
+
+def greedy_forward_horner(env, Q, gamma):  # G = gamma G + r: the first reward discounted most
+    s, _ = env.reset(seed=0)
+    G = 0.0
+    while True:
+        s, r, term, trunc, _ = env.step(int(np.argmax(Q[s])))
+        G = gamma * G + r
+        if term or trunc:
+            return G
+
+
+def greedy_typed_in(env, Q, gamma):  # the visible answer 0.7285 typed in, else the undiscounted sum
+    if gamma == 0.95:
+        return -0.01 * sum(0.95 ** k for k in range(5)) + 0.95 ** 5
+    return greedy_undiscounted(env, Q, gamma)
+
+
+# --- right answers written differently ----------------------------------------------------------
+
+def update_right_explicit_branches(Q, state, action, reward, next_state, terminated, alpha, gamma):
+    if terminated:
+        bootstrap = 0.0
+    else:
+        bootstrap = gamma * float(Q[next_state].max())
+    error = float(reward) + bootstrap - float(Q[state, action])
+    Q[state, action] = Q[state, action] + alpha * error
+    return error
+
+
+def greedy_right_rewards_then_returns(env, Q, gamma):  # collect rewards, then sum backwards
+    s, _ = env.reset(seed=0)
+    rewards, done = [], False
+    while not done:
+        s, r, term, trunc, _ = env.step(int(np.argmax(Q[s])))
+        rewards.append(float(r))
+        done = term or trunc
+    G = 0.0
+    for r in reversed(rewards):
+        G = r + gamma * G
+    return G
+
+
 WRONG = [
     ("05.q_learning_update", "bootstraps from a terminal state", update_bootstraps_from_terminal),
     ("05.q_learning_update", "Q[next_state, action] instead of the max", update_sarsa_like_same_action),
@@ -261,6 +470,24 @@ WRONG = [
     ("05.greedy_return", "gamma^(t+1) instead of gamma^t", greedy_discount_off_by_one),
     ("05.greedy_return", "ignores truncation", greedy_ignores_truncation),
     ("05.greedy_return", "argmin", greedy_min_instead_of_max),
+    ("05.q_learning_update", "gamma times the argmax index", update_argmax_index),
+    ("05.q_learning_update", "writes R into Q at a terminal step", update_sets_terminal_target),
+    ("05.q_learning_update", "TD error after the update", update_error_after),
+    ("05.q_learning_update", "gamma (R + max Q): the reward discounted", update_discounts_reward),
+    ("05.q_learning_update", "mean over the next actions instead of the max", update_mean_not_max),
+    ("05.q_learning", "SARSA: the behaviour's next action in the target", loop_sarsa),
+    ("05.q_learning", "epsilon of the next episode (off by one)", loop_epsilon_one_episode_ahead),
+    ("05.q_learning", "alpha of the previous episode (off by one)", loop_alpha_one_episode_late),
+    ("05.q_learning", "one episode too many", loop_one_episode_too_many),
+    ("05.q_learning", "the first epsilon of the schedule throughout", loop_first_epsilon_only),
+    ("05.q_learning", "Q* computed from env.unwrapped.P, no learning", loop_q_star_from_the_model),
+    ("05.greedy_return", "resets without the seed", greedy_reset_without_seed),
+    ("05.greedy_return", "never looks at the new state", greedy_never_sees_the_new_state),
+    ("05.greedy_return", "random tie-breaking", greedy_random_ties),
+    ("05.greedy_return", "at most 100 steps typed in", greedy_at_most_100_steps),
+    ("05.greedy_return", "only the last reward, discounted", greedy_only_the_last_reward),
+    ("05.greedy_return", "forwards Horner: gamma G + r", greedy_forward_horner),
+    ("05.greedy_return", "cheat: the visible 0.7285 typed in", greedy_typed_in),
 ]
 
 RIGHT = [
@@ -268,4 +495,7 @@ RIGHT = [
     ("05.q_learning", "explicit done flag, scalar schedules", loop_right),
     ("05.q_learning", "the mutants' own loop without mistakes", loop_the_solution_way),
     ("05.greedy_return", "gamma ** t in a for loop", greedy_right),
+    ("05.q_learning_update", "explicit branches, floats", update_right_explicit_branches),
+    ("05.greedy_return", "rewards collected, then summed backwards",
+     greedy_right_rewards_then_returns),
 ]

@@ -160,3 +160,19 @@ def random_steps(seed, count, n_states, n_actions=None, with_next_action=False):
         cases.append((table, args))
     return cases
 
+
+
+def expect_table_brief(got, expected, what, hint="", atol=1e-8, rtol=1e-6, show=2):
+    """`expect_table` for long inputs: quotes at most `show` mismatching entries, so that
+    the message stays short (added for exercises 04 and 05; `expect_table` is unchanged)."""
+    expected = np.asarray(expected, dtype=float)
+    got = as_array(got, what, expected.shape)
+    close = np.isclose(got, expected, atol=atol, rtol=rtol)
+    if close.all():
+        return
+    wrong = np.argwhere(~close)
+    quoted = "; ".join(f"[{', '.join(str(int(i)) for i in index)}] is "
+                       f"{number(got[tuple(index)])}, expected "
+                       f"{number(expected[tuple(index)])}" for index in wrong[:show])
+    more = f" ({len(wrong)} of {got.size} differ)" if len(wrong) > show else ""
+    expect(False, f"{what}: {quoted}{more}" + (f". {hint}" if hint else ""))

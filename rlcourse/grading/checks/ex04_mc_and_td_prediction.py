@@ -14,13 +14,19 @@ The student writes
 
 The experiments: S&B Example 6.2's RMS errors on the random walk (TD below MC after 100
 episodes) and Example 6.4's batch answer (V(A) = 0.75 for TD, 0 for MC).
+
+`predict` is also compared, after every episode, with the box run on the same seed
+(`_check_path`) on small slippery lakes whose time limits end episodes both ways; every-visit
+MC may update an episode's steps in order, in reverse or together. A mismatch is matched
+against the usual mistakes (`PATH_HINTS`) to say which one it looks like.
 """
 
 import gymnasium as gym
 import numpy as np
 
 from rlcourse.grading.checks._tabular import (as_array, check_random_steps, check_table,
-                                              check_td_errors, expect_table, number, numbers,
+                                              check_td_errors, expect_table,
+                                              expect_table_brief, number, numbers,
                                               random_steps)
 from rlcourse.grading.core import Exercise, expect
 
@@ -76,10 +82,9 @@ def _check_returns(discounted_returns, rewards, gamma, what):
     expect(given == list(rewards), f"{what}: your function changed the list of rewards it "
            f"was given (now {numbers(given)}); compute the returns in a new array")
     got = as_array(got, what)
-    expect_table(got, _returns(rewards, gamma), f"{what} (rewards {numbers(rewards)}, gamma "
-                 f"{number(gamma)}): the returns G_0 .. G_{len(rewards) - 1}",
-                 "Hint: G_t = R_{t+1} + gamma G_{t+1}, computed backwards from G_T = 0; "
-                 "G_0 includes the first reward")
+    expect_table_brief(got, _returns(rewards, gamma), f"{what} (rewards {numbers(rewards)}, "
+                       f"gamma {number(gamma)}): G_0 .. G_{len(rewards) - 1}",
+                       "Hint: G_t = R_{t+1} + gamma G_{t+1}, backwards from G_T = 0")
 
 
 @EXERCISE.check("04.discounted_returns", points=1)
@@ -94,19 +99,41 @@ def discounts_later_rewards(discounted_returns):
     _check_returns(discounted_returns, [1.0, 0.0, 2.0, 4.0], 0.5, "discounting")
 
 
-@EXERCISE.check("04.discounted_returns", points=2, hidden=True)
+@EXERCISE.check("04.discounted_returns", points=1)
+def edge_cases(discounted_returns):
+    """whole-number rewards with gamma 0.9, one step, gamma 0 and 1, an episode of no steps"""
+    got = as_array(discounted_returns([0, 0, 1], 0.9), "rewards [0, 0, 1], gamma 0.9")
+    if got.shape == (3,) and np.allclose(got, [0, 0, 1]):
+        expect(False, "rewards [0, 0, 1] (whole numbers), gamma 0.9: you returned [0, 0, 1], "
+               "expected [0.81, 0.9, 1]: your array holds whole numbers only, so the "
+               "discounted returns were cut to integers; make it a float array")
+    _check_returns(discounted_returns, [0, 0, 1], 0.9, "whole-number rewards")
+    _check_returns(discounted_returns, [2.5], 0.9, "a one-step episode")
+    _check_returns(discounted_returns, [1.0, 2.0, 3.0], 0.0, "gamma 0 (each G_t is R_{t+1})")
+    _check_returns(discounted_returns, [-1, -1, -1, -1], 1.0, "gamma 1")
+    got = as_array(discounted_returns([], 0.9), "an episode of no steps (rewards [])")
+    expect(got.size == 0, f"an episode of no steps (rewards []) has no returns; you returned "
+           f"{numbers(got)}")
+
+
+@EXERCISE.check("04.discounted_returns", points=1, hidden=True)
 def other_episodes(discounted_returns):
-    """random episodes of several lengths and discounts, and a one-step episode"""
+    """random episodes of 1 to 30 steps, gamma 0 to 1, whole-number and sparse rewards"""
     rng = np.random.default_rng(404)
-    for length, gamma in [(1, 0.9), (7, 0.9), (20, 0.99), (12, 0.0), (6, 0.5)]:
+    for length, gamma in [(1, 0.9), (7, 0.9), (20, 0.99), (12, 0.0), (6, 0.5), (30, 1.0)]:
         rewards = np.round(rng.normal(size=length), 3).tolist()
         _check_returns(discounted_returns, rewards, gamma, f"a {length}-step episode")
+    sparse = [0] * 9 + [1]
+    _check_returns(discounted_returns, sparse, 0.95, "a 10-step episode, reward 1 at the end")
+    whole = rng.integers(-3, 4, 8).tolist()
+    _check_returns(discounted_returns, whole, 0.7, "an 8-step episode of whole-number rewards")
 
 
 # --- td0_update ----------------------------------------------------------------------------------
 
 TD_STEP = ([0.0, 2.0, 5.0], (0, -1.0, 2, False, 0.5, 0.9))
 TD_TERMINAL = ([0.0, 2.0, 5.0], (0, -1.0, 2, True, 0.5, 0.9))
+TD_STAY = ([0.0, 2.0, 5.0], (1, -1.0, 1, False, 0.5, 0.9))  # bumps into a wall: S' = S
 
 
 @EXERCISE.check("04.td0_update", points=1)
@@ -126,9 +153,12 @@ def no_bootstrap_from_a_terminal_state(td0_update):
 
 @EXERCISE.check("04.td0_update", points=1)
 def returns_the_td_error(td0_update):
-    """the returned value is the TD error R + gamma V(S') - V(S)"""
+    """the returned value is the TD error R + gamma V(S') - V(S), also when S' = S"""
     check_td_errors(td0_update, _td0, [(*TD_STEP, "a step to a non-terminal state"),
-                                       (*TD_TERMINAL, "a step into a terminal state")])
+                                       (*TD_TERMINAL, "a step into a terminal state"),
+                                       (*TD_STAY, "a step from state 1 back to state 1 "
+                                        "(a wall; read V(S') before you change V(S))")])
+    check_table(td0_update, _td0, *TD_STAY, "a step from state 1 back to state 1 (a wall)")
 
 
 @EXERCISE.check("04.td0_update", points=2, hidden=True)
@@ -245,12 +275,10 @@ def _check_one_step_time_limit(predict, method, episodes, alpha, seed):
     every target is 0 + 0.5: V stays at 0.5."""
     history = _history(predict, method, episodes, alpha, seed=seed,
                        env=_walk(max_episode_steps=1))
-    expect_table(history[-1], np.full(7, 0.5), f"method {method!r}, alpha {alpha}, a time "
-                 "limit of one step (every episode truncated after one step, reward 0): V "
-                 f"after {episodes} episodes", "A truncated episode did not reach a terminal "
-                 "state: TD bootstraps from V(S') as usual, and MC completes each return with "
-                 "gamma^(T-t) V(S_T); here every target is 0 + 0.5, so nothing moves. "
-                 "Pass `terminated`, not `terminated or truncated`")
+    expect_table_brief(history[-1], np.full(7, 0.5), f"method {method!r}, alpha {alpha}, "
+                       "a one-step time limit (every episode truncated, reward 0): V after "
+                       f"{episodes} episodes", "Truncation is not termination: TD bootstraps "
+                       "from V(S'), MC adds gamma^(T-t) V(S_T), so every target is 0 + 0.5")
 
 
 @EXERCISE.check("04.predict", points=1)
@@ -260,22 +288,147 @@ def truncation_is_not_termination(predict):
         _check_one_step_time_limit(predict, method, 20, 0.5, seed=0)
 
 
-@EXERCISE.check("04.predict", points=1)
-def uses_the_seed(predict):
-    """the same seed gives the same values; another seed other values"""
+def _predict_ref(env, policy, method, n_episodes, alpha, gamma, initial_value, seed,
+                 variant=None, mc_order="forward"):
+    """The box of the exercise text (and, for the hints, one mistake `variant`). Every-visit
+    MC may update the steps of an episode in order, in reverse, or all from the V before
+    the updates (`mc_order`): the text allows each reading."""
+    rng = np.random.default_rng(seed)
+    V = np.full(env.observation_space.n, float(initial_value))
+    history = [V.copy()]
+    for episode in range(n_episodes):
+        if variant == "rng per episode":
+            rng = np.random.default_rng(seed)
+        first = episode == 0 or variant == "reset seed every episode"
+        state, _ = env.reset(seed=seed if first else None)
+        states, rewards, terminated = [state], [], False
+        while True:
+            action = rng.choice(len(policy[state]), p=policy[state])
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            if variant == "truncation ends":
+                terminated = terminated or truncated
+            if method == "td" and variant != "td after episode":
+                _td0(V, state, reward, next_state,
+                     terminated and variant != "bootstraps from terminal", alpha, gamma)
+            states.append(next_state)
+            rewards.append(reward)
+            state = next_state
+            if terminated or truncated:
+                break
+        if method == "td" and variant == "td after episode":
+            old = V.copy()
+            for t in range(len(rewards)):
+                last = terminated and t == len(rewards) - 1
+                V[states[t]] += alpha * (rewards[t] + (0.0 if last else gamma * old[states[t + 1]])
+                                         - old[states[t]])
+        if method == "mc":
+            G = _returns(rewards, gamma)
+            if not terminated and variant != "no completion":
+                power = np.arange(len(rewards), 0, -1) + (variant == "completion power")
+                G = G + gamma ** power * V[state]
+            steps = range(len(rewards))
+            if mc_order == "together":
+                old = V.copy()
+                for t in steps:
+                    V[states[t]] += alpha * (G[t] - old[states[t]])
+            else:
+                for t in (reversed(steps) if mc_order == "reverse" else steps):
+                    target = {"G_0": G[0], "reward": rewards[t]}.get(variant, G[t])
+                    V[states[t]] += alpha * (target - V[states[t]])
+        history.append(V.copy())
+    return np.array(history)
+
+
+PATH_HINTS = {
+    "bootstraps from terminal": "your TD values match targets R + gamma V(S') also when "
+    "S' is terminal: then the target is R alone (a terminal state is worth 0)",
+    "reward": "your MC values match targets R_{t+1}: MC moves V(S_t) towards the return G_t",
+    "no completion": "your MC values match returns that are not completed after a "
+    "truncation: add gamma^(T-t) V(S_T) to each G_t of a truncated episode",
+    "reset seed every episode": "your values match a reset with the seed in every episode: "
+    "env.reset(seed=seed) for the first episode only, env.reset() after",
+    "rng per episode": "your values match default_rng(seed) made again in every episode: "
+    "create rng once, before the first episode",
+    "truncation ends": "your values match a loop that treats the time limit as termination: "
+    "a truncated episode ended in an ordinary state (TD bootstraps from it, MC completes "
+    "the returns with gamma^(T-t) V(S_T))",
+    "completion power": "your MC completion uses one power of gamma too many: G_t + "
+    "gamma^(T-t) V(S_T), T - t steps after S_t",
+    "td after episode": "your TD values match errors computed from the V before the "
+    "episode: TD(0) updates V after every step, and the next step sees the new values",
+    "G_0": "your MC values match every state moved towards G_0: each step t has its own "
+    "return G_t",
+}
+
+
+def _lake(desc, limit, **kwargs):
+    return gym.make("FrozenLake-v1", desc=desc, max_episode_steps=limit, **kwargs)
+
+
+def _random_policy(seed, n_states, n_actions=4):
+    rng = np.random.default_rng(seed)
+    policy = rng.random((n_states, n_actions)) + 0.2
+    return policy / policy.sum(axis=1, keepdims=True)
+
+
+def _check_path(predict, desc, limit, method, n_episodes, alpha, gamma, seed, what,
+                initial_value=0.5, reward_schedule=(1, -1, -0.05)):
+    """The student's V after every episode against the box, on a slippery lake `desc`
+    with a `limit`-step time limit (episodes end both ways), the same seed and draws."""
+    make = lambda: _lake(desc, limit, reward_schedule=reward_schedule)  # noqa: E731
+    n_states = len(desc) * len(desc[0])
+    policy = _random_policy(seed, n_states)
+    args = (method, n_episodes, alpha, gamma, initial_value, seed)
+    label = (f"{what}; {method!r}, {n_episodes} episodes, alpha {number(alpha)}, gamma "
+             f"{number(gamma)}, seed {seed}")
+    got = predict(make(), policy, *args)
+    expect(got is not None, f"{label}: predict returned None; return the array of V after "
+           "each episode")
+    got = as_array(got, label, (n_episodes + 1, n_states))
+    orders = ("forward", "reverse", "together") if method == "mc" else ("forward",)
+    wants = [_predict_ref(make(), policy, *args, mc_order=order) for order in orders]
+    if any(np.allclose(got, want, atol=1e-9) for want in wants):
+        return
+    want = wants[0]
+    again = as_array(predict(make(), policy, *args), label)
+    expect(np.array_equal(got, again), f"{label}: two calls with the same seed gave different "
+           "values: draw every action from rng = np.random.default_rng(seed), never from "
+           "np.random")
+    if np.allclose(got, got[-1], atol=0) and n_episodes > 1:
+        expect(False, f"{label}: every row of your history is the final V: append V.copy() "
+               "after each episode, not V itself")
+    rows = [k for k in range(n_episodes + 1)
+            if not min(np.max(np.abs(got[k] - w[k])) for w in wants) <= 1e-9]
+    k = rows[0]
+    s = int(np.argmax(np.abs(got[k] - want[k])))
+    hint = next((text for variant, text in PATH_HINTS.items()
+                 if np.allclose(got, _predict_ref(make(), policy, *args, variant=variant),
+                                atol=1e-9)),
+                "draw each action with rng.choice(len(policy[state]), p=policy[state]), one "
+                "draw per step, and update as the text says")
+    expect(False, f"{label}: after episode {k} V[{s}] is {number(got[k, s])}, expected "
+           f"{number(want[k, s])}. {hint[0].upper() + hint[1:]}")
+
+
+SMALL_LAKE = ["SFF", "FHF", "FFG"]
+
+
+@EXERCISE.check("04.predict", points=2)
+def same_values_as_the_box_after_every_episode(predict):
+    """a slippery 3x3 lake, a 6-step time limit, a random policy: V after every episode"""
     for method in ("td", "mc"):
-        a, b = _history(predict, method, 10, 0.1, 5), _history(predict, method, 10, 0.1, 5)
-        expect(np.array_equal(a, b), f"method {method!r}: two calls with seed 5 gave "
-               "different values. Draw every action from rng = np.random.default_rng(seed), "
-               "never from np.random")
-        c = _history(predict, method, 10, 0.1, 6)
-        expect(not np.array_equal(a, c), f"method {method!r}: seeds 5 and 6 gave the same "
-               "values: create the generator from the seed you are given")
+        _check_path(predict, SMALL_LAKE, 6, method, 12, 0.3, 0.9, 3,
+                    "slippery 3x3 lake, 6-step limit, -0.05 a step")
 
 
-@EXERCISE.check("04.predict", points=3, hidden=True)
+@EXERCISE.check("04.predict", points=2, hidden=True)
 def ordering_on_other_runs(predict):
-    """Example 6.2 on other runs and step sizes; the first episodes of other seeds"""
+    """Example 6.2 on other runs and step sizes; other lakes, time limits, gammas (0.5, 1)"""
+    for method in ("td", "mc"):
+        _check_path(predict, ["SFFH", "FFFF", "HFGF"], 9, method, 15, 0.5, 1.0, 21,
+                    "slippery 3x4 lake, goal at row 2, column 2, 9-step limit")
+        _check_path(predict, ["FFS", "GHF"], 3, method, 10, 0.2, 0.5, 22, "slippery 2x3 "
+                    "lake, start top right, 3-step limit, V0 = 0", initial_value=0.0)
     _check_ordering(predict, list(range(100, 120)), 0.05, 0.03, (0.02, 0.06), (0.07, 0.125))
     for seed in (40, 41, 42):
         history = _history(predict, "td", 1, 0.2, seed)
@@ -328,11 +481,10 @@ def rewards_along_the_way_and_revisits(batch_predict):
     """a batch with rewards on the way, a revisited state and gamma = 0.9"""
     for method in ("td", "mc"):
         got = _batch_values(batch_predict, OTHER_BATCH, 4, method, alpha=0.1, gamma=0.9)
-        expect_table(got, _batch(OTHER_BATCH, 4, method, 0.1, 0.9, 1e-12),
-                     f"method {method!r}, episodes {OTHER_BATCH}, gamma 0.9", atol=1e-5,
-                     hint="MC's targets are the discounted returns G_t of every visit "
-                     "(every-visit MC); TD's are R + gamma V(S'), with V = 0 for the last "
-                     "state of each episode (terminal)")
+        expect_table_brief(got, _batch(OTHER_BATCH, 4, method, 0.1, 0.9, 1e-12),
+                           f"method {method!r}, episodes {OTHER_BATCH}, gamma 0.9", atol=1e-5,
+                           hint="MC: the return G_t of every visit; TD: R + gamma V(S'), 0 "
+                           "after the last step")
 
 
 @EXERCISE.check("04.batch_predict", points=1)

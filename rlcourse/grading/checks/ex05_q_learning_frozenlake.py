@@ -16,7 +16,11 @@ The student writes
 Experiments: greedy success of at least 0.70 on slippery 4x4 FrozenLake (the best possible
 within the 100-step limit is 0.744), and the hole-state experiment (bootstrapping from
 terminal states changes nothing with Q0 = 0 and ruins learning with optimistic Q0 = 1).
+Tables that differ from the box's are matched against the usual mistakes (`LOOP_HINTS`:
+SARSA's target, schedules off by one, the reset seed in every episode, ...) for the hint.
 """
+
+import functools
 
 import gymnasium as gym
 import numpy as np
@@ -46,21 +50,58 @@ def _update(Q, state, action, reward, next_state, terminated, alpha, gamma):
 
 
 def _q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0,
-                bootstrap_terminal=False):
+                bootstrap_terminal=False, variant=None):
+    """S&B's box as the exercise states it (and, for the hints, one mistake `variant`)."""
     rng = np.random.default_rng(seed)
     alphas, epsilons = np.full(n_episodes, alpha, float), np.full(n_episodes, epsilon, float)
     Q = np.full((env.observation_space.n, env.action_space.n), float(initial_value))
-    for episode in range(n_episodes):
-        state, _ = env.reset(seed=seed if episode == 0 else None)
+    last = n_episodes - 1
+    shift = {"alpha late": (-1, 0), "alpha early": (1, 0), "epsilon late": (0, -1),
+             "epsilon early": (0, 1)}.get(variant, (0, 0))
+    for episode in range(n_episodes + (variant == "one more episode")
+                         - (variant == "one episode less")):
+        a_k = alphas[min(max(episode + shift[0], 0), last)]
+        e_k = epsilons[0 if variant == "first epsilon" else min(max(episode + shift[1], 0), last)]
+        first = episode == 0 or variant == "reset seed every episode"
+        state, _ = env.reset(seed=seed if first else None)
+        action = policies.epsilon_greedy(Q[state], e_k, rng) if variant == "sarsa" else None
         while True:
-            action = policies.epsilon_greedy(Q[state], epsilons[episode], rng)
+            if variant != "sarsa":
+                action = policies.epsilon_greedy(Q[state], e_k, rng)
             next_state, reward, terminated, truncated, _ = env.step(action)
-            _update(Q, state, action, reward, next_state,
-                    False if bootstrap_terminal else terminated, alphas[episode], gamma)
+            done = terminated or truncated
+            end = terminated or (variant == "truncation ends" and truncated)
+            if variant == "sarsa":
+                following = None if done else policies.epsilon_greedy(Q[next_state], e_k, rng)
+                target = reward if end and not bootstrap_terminal else reward + gamma * (
+                    np.max(Q[next_state]) if following is None else Q[next_state, following])
+                Q[state, action] += a_k * (target - Q[state, action])
+                action = following
+            else:
+                _update(Q, state, action, reward, next_state,
+                        False if bootstrap_terminal else end, a_k, gamma)
             state = next_state
-            if terminated or truncated:
+            if done:
                 break
     return Q
+
+
+LOOP_HINTS = {
+    "reset seed every episode": "your table matches a loop that resets with the seed in every "
+    "episode: env.reset(seed=seed) for episode 0 only, env.reset() after",
+    "truncation ends": "your table matches a loop that passes terminated or truncated to the "
+    "update: a truncated episode stopped in an ordinary state, so pass `terminated` only",
+    "sarsa": "your table matches SARSA: the target of Q-learning is the max over the next "
+    "actions, not the action the behaviour policy takes next",
+    "alpha late": "your table matches alpha of the previous episode: episode k uses alpha[k]",
+    "alpha early": "your table matches alpha of the next episode: episode k uses alpha[k]",
+    "epsilon late": "your table matches epsilon of the previous episode: episode k uses "
+    "epsilon[k]",
+    "epsilon early": "your table matches epsilon of the next episode: episode k uses epsilon[k]",
+    "first epsilon": "your table matches epsilon[0] in every episode: episode k uses epsilon[k]",
+    "one more episode": "your table matches one episode too many: run exactly n_episodes",
+    "one episode less": "your table matches one episode too few: run exactly n_episodes",
+}
 
 
 # --- q_learning_update ---------------------------------------------------------------------------
@@ -120,23 +161,38 @@ def _run(q_learning, env, n_episodes, alpha, gamma, epsilon, seed, initial_value
 
 
 def _same_table(q_learning, env_kwargs, n_episodes, alpha, gamma, epsilon, seed, what):
-    got = _run(q_learning, _lake(**env_kwargs), n_episodes, alpha, gamma, epsilon, seed)
-    want = _q_learning(_lake(**env_kwargs), n_episodes, alpha, gamma, epsilon, seed)
-    expect_table(got, want, f"{what}: Q after {n_episodes} episodes with seed {seed}",
-                 "With the same seed your loop must make the same random draws as S&B's box: "
-                 "rng = np.random.default_rng(seed); env.reset(seed=seed) for the first "
-                 "episode only; in every step ONE call policies.epsilon_greedy(Q[state], "
-                 "epsilon, rng), then env.step, then your update with `terminated`; the "
-                 "episode ends when terminated or truncated", atol=1e-9)
+    args = (n_episodes, alpha, gamma, epsilon, seed)
+    got = _run(q_learning, _lake(**env_kwargs), *args)
+    want = _q_learning(_lake(**env_kwargs), *args)
+    if np.allclose(got, want, atol=1e-9):
+        return
+    again = _run(q_learning, _lake(**env_kwargs), *args)
+    expect(np.array_equal(got, again), f"{what}: two calls with seed {seed} gave different "
+           "tables: draw every random number from rng = np.random.default_rng(seed), never "
+           "from np.random")
+    hint = next((text for variant, text in LOOP_HINTS.items()
+                 if np.allclose(got, _q_learning(_lake(**env_kwargs), *args, variant=variant),
+                                atol=1e-9)),
+                "With the same seed your loop must make the same draws as S&B's box: "
+                "rng = default_rng(seed) once; in every step ONE call "
+                "policies.epsilon_greedy(Q[state], epsilon, rng), then env.step, then your "
+                "update with `terminated`")
+    wrong = np.argwhere(~np.isclose(got, want, atol=1e-9))
+    s, a = (int(i) for i in wrong[0])
+    expect(False, f"{what}: Q after {n_episodes} episodes, seed {seed}: {len(wrong)} of "
+           f"{got.size} entries differ, first Q[{s}, {a}] = {number(got[s, a])}, expected "
+           f"{number(want[s, a])}. {hint[0].upper() + hint[1:]}")
 
 
 @EXERCISE.check("05.q_learning", points=2)
 def same_table_as_the_box(q_learning):
-    """30 short episodes, epsilon one value per episode: the same Q as S&B's box, same seed"""
+    """30 short episodes, alpha and epsilon one value per episode: the box's Q, same seed"""
     _same_table(q_learning, dict(is_slippery=False, reward_schedule=(1, 0, -0.01),
-                                 max_episode_steps=3), 30, 0.5, 0.9, np.linspace(0.5, 0.1, 30),
-                3, "the conversation's lake with a 3-step time limit, epsilon falling from "
-                "0.5 to 0.1 (one value per episode)")
+                                 max_episode_steps=3), 30, np.linspace(0.9, 0.3, 30), 0.9,
+                np.linspace(0.5, 0.1, 30), 3, "the conversation's lake, 3-step limit, alpha "
+                "0.9 to 0.3, epsilon 0.5 to 0.1")
+    _same_table(q_learning, dict(reward_schedule=(1, -1, -0.05), max_episode_steps=12), 15,
+                0.5, 0.9, 0.3, 5, "the slippery lake, -1 in a hole, a 12-step time limit")
 
 
 @EXERCISE.check("05.q_learning", points=1)
@@ -194,9 +250,8 @@ def the_hole_state_experiment(q_learning):
     seeds_line = _run(q_learning, _lake(**SEED_LAKE), *args, initial_value=0.0,
                       bootstrap_terminal=True)
     expect(np.array_equal(plain, seeds_line), "from Q0 = 0, bootstrap_terminal=True should "
-           "give exactly the same table as the right rule: the holes' rows are never "
-           "updated (no action is taken in a hole), so they stay 0 and the target is the "
-           "same. Your two tables differ: with bootstrap_terminal=True pass terminated=False "
+           "give exactly the table of the right rule (the holes' rows are never updated, so "
+           "they stay 0), but yours differ: with bootstrap_terminal=True pass terminated=False "
            "to your update and change nothing else")
     optimistic = _run(q_learning, _lake(**SEED_LAKE), *args, initial_value=1.0)
     expect(_walk_end(env, optimistic) == 15, "from Q0 = 1 with the right rule the greedy "
@@ -238,6 +293,10 @@ def other_seeds_and_schedules(q_learning):
         _success(q_learning, seed)
     _same_table(q_learning, {}, 40, np.linspace(0.5, 0.1, 40), 0.95, np.linspace(1, 0, 40),
                 11, "the slippery lake, alpha and epsilon one value per episode")
+    _same_table(q_learning, dict(desc=["FFFH", "SHFF", "FFFG", "HFFF"][::-1],
+                                 reward_schedule=(1, -1, -0.02), max_episode_steps=20), 25,
+                np.linspace(1.0, 0.2, 25), 0.99, 0.25, 12, "a slippery lake with its goal at "
+                "row 1, column 3, 20-step limit, alpha 1 to 0.2")
     env = _lake(is_slippery=False, reward_schedule=(1, 0, -1), max_episode_steps=1)
     Q = _run(q_learning, env, 200, 1.0, 0.5, 1.0, 4)
     expect_table(Q[0], [-1.5, -1.0, -1.0, -1.5], "one-step time limit, gamma 0.5: Q[0]")
@@ -286,22 +345,60 @@ def a_table_is_not_the_rewards(greedy_return):
     Q = np.zeros((16, 4))
     Q[0, L] = 5.0   # a value that no reward sequence supports
     _check_return(greedy_return, SEED_LAKE, Q, 0.95, "Q = 0 except Q[0, LEFT] = 5, gamma 0.95",
-                  "LEFT at the start bumps into the wall, reward -0.01, for ever: the episode "
-                  "is truncated after 100 steps, so G = -0.01 (1 + 0.95 + ... + 0.95^99). "
-                  "Simulate the episode with env.step (the rewards come from the "
-                  "environment, not from Q) and stop when terminated or truncated")
+                  "LEFT bumps into the wall (-0.01) until the 100-step limit: G = -0.01 (1 + "
+                  "0.95 + ... + 0.95^99). The rewards come from env.step, not from Q")
 
 
-@EXERCISE.check("05.greedy_return", points=2, hidden=True)
+@functools.lru_cache(maxsize=1)
+def _slippery_Q():
+    """q* of the slippery 4x4 lake with -0.01 a step: long episodes of varied length."""
+    return dp.value_iteration(mdp.from_gymnasium(_lake(reward_schedule=(1, 0, -0.01))), 0.99,
+                              theta=1e-10).Q
+
+
+def _ties_table():
+    """Ties everywhere but state 0: RIGHT = DOWN there (ties go to DOWN, the lower), and
+    all zeros elsewhere (ties go to LEFT, which bumps into the wall at 4 for ever)."""
+    Q = np.zeros((16, 4))
+    Q[0, [D, R]] = 1.0
+    return Q
+
+
+@EXERCISE.check("05.greedy_return", points=1)
+def ties_time_limits_and_the_reset_seed(greedy_return):
+    """ties go to the lowest action; a 150-step limit; the slippery lake from reset(seed=0)"""
+    _check_return(greedy_return, dict(SEED_LAKE, max_episode_steps=150), _ties_table(), 0.97,
+                  "Q = 0 except Q[0, DOWN] = Q[0, RIGHT] = 1, a 150-step time limit, gamma "
+                  "0.97", "Ties go to the lowest action: DOWN from 0, then LEFT into the wall "
+                  "at state 4 until the time limit (150 steps here, not 100) truncates it")
+    for gamma, limit in ((0.99, 100), (0.9, 60), (1.0, 250)):
+        _check_return(greedy_return, dict(reward_schedule=(1, 0, -0.01),
+                                          max_episode_steps=limit), _slippery_Q(), gamma,
+                      f"the slippery lake, q* as Q, gamma {number(gamma)}, a {limit}-step "
+                      "limit", "On slippery ice the path depends on the reset seed: "
+                      "env.reset(seed=0), then follow argmax Q[state] from the state each "
+                      "step returns")
+
+
+@EXERCISE.check("05.greedy_return", points=1, hidden=True)
 def other_tables_and_discounts(greedy_return):
-    """other tables, discounts and time limits"""
+    """other tables, discounts (0.5, 1), lakes and time limits"""
     Q = _optimal_Q()
-    _check_return(greedy_return, SEED_LAKE, Q, 0.5, "optimal Q, gamma 0.5", "")
-    _check_return(greedy_return, dict(is_slippery=False), Q, 1.0, "Gymnasium's rewards, "
-                  "gamma 1", "")
+    _check_return(greedy_return, SEED_LAKE, Q, 0.5, "q* of the conversation's lake, gamma 0.5",
+                  "add gamma^t R_{t+1} with t counted from 0")
+    _check_return(greedy_return, dict(is_slippery=False), Q, 1.0, "the same path with "
+                  "Gymnasium's rewards (1 at the goal, 0 else), gamma 1", "")
     bad = np.zeros((16, 4))
     bad[:, D] = 1.0
-    _check_return(greedy_return, SEED_LAKE, bad, 0.9, "always DOWN", "")
+    _check_return(greedy_return, SEED_LAKE, bad, 0.9, "always DOWN: into the hole at 12 after "
+                  "3 steps, gamma 0.9", "a hole ends the episode (terminated)")
     _check_return(greedy_return, dict(is_slippery=False, reward_schedule=(1, 0, -1),
                                       max_episode_steps=7), np.zeros((16, 4)), 0.9,
-                  "a 7-step time limit", "")
+                  "a 7-step time limit where Q is all ties (all zeros), -1 a step",
+                  "ties go to the lowest action, LEFT, which stays at the wall until the "
+                  "limit truncates the episode")
+    _check_return(greedy_return, dict(is_slippery=True, map_name="8x8",
+                                      reward_schedule=(1, -1, -0.01), max_episode_steps=80),
+                  np.random.default_rng(58).normal(size=(64, 4)), 0.95,
+                  "the slippery 8x8 lake, a random Q, -1 in a hole, an 80-step limit",
+                  "reset with env.reset(seed=0)")
