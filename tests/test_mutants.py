@@ -14,7 +14,9 @@ MODULES = [importlib.import_module(f"{mutants.__name__}.{info.name}")
            for info in sorted(pkgutil.iter_modules(mutants.__path__), key=lambda i: i.name)]
 WRONG = [case for module in MODULES for case in getattr(module, "WRONG", [])]
 RIGHT = [case for module in MODULES for case in getattr(module, "RIGHT", [])]
-MIN_WRONG = 5
+MIN_WRONG = 10                 # exercises 00-05; 06-11 still have their first five
+MIN_WRONG_BEFORE = 5
+TEN_FROM = ("00", "01", "02", "03", "04", "05")
 
 
 def _exercise_of(problem):
@@ -52,6 +54,7 @@ def test_a_right_implementation_gets_full_marks(case):
 def test_every_graded_problem_has_wrong_and_right_implementations(problem):
     wrong = [case for case in WRONG if case[0] == problem]
     right = [case for case in RIGHT if case[0] == problem]
-    assert len(wrong) >= MIN_WRONG, f"{problem}: {len(wrong)} wrong implementations in " \
-        f"tests/mutants/, at least {MIN_WRONG} needed"
+    needed = MIN_WRONG if problem.split(".")[0] in TEN_FROM else MIN_WRONG_BEFORE
+    assert len(wrong) >= needed, f"{problem}: {len(wrong)} wrong implementations in " \
+        f"tests/mutants/, at least {needed} needed"
     assert right, f"{problem}: no right implementation written another way in tests/mutants/"

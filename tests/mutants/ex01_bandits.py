@@ -57,6 +57,38 @@ def eg_sorts_q_in_place(Q, epsilon, rng):
     return best
 
 
+def eg_random_ties_only_at_the_start(Q, epsilon, rng):  # random only when all Q are equal
+    if rng.random() < epsilon:
+        return int(rng.integers(len(Q)))
+    if np.all(Q == Q[0]):
+        return int(rng.integers(len(Q)))
+    return int(np.argmax(Q))
+
+
+def eg_explores_without_arm_0(Q, epsilon, rng):  # rng.integers(1, k)
+    if rng.random() < epsilon:
+        return int(rng.integers(1, len(Q)))
+    return int(rng.choice(np.flatnonzero(Q == Q.max())))
+
+
+def eg_explores_a_value_not_an_arm(Q, epsilon, rng):  # rng.choice(Q) picks an estimate
+    if rng.random() < epsilon:
+        return int(rng.choice(Q))
+    return int(rng.choice(np.flatnonzero(Q == Q.max())))
+
+
+def eg_ties_by_jitter(Q, epsilon, rng):  # tiny noise breaks ties, and near-ties too
+    if rng.random() < epsilon:
+        return int(rng.integers(len(Q)))
+    return int(np.argmax(Q + 1e-6 * rng.random(len(Q))))
+
+
+def eg_ties_to_the_last_arm(Q, epsilon, rng):
+    if rng.random() < epsilon:
+        return int(rng.integers(len(Q)))
+    return int(len(Q) - 1 - np.argmax(Q[::-1]))
+
+
 # --- update_estimate ---------------------------------------------------------------------------
 
 def ue_right(Q, N, action, reward):  # the average from the old sum
@@ -99,6 +131,27 @@ def ue_wrong_sign(Q, N, action, reward):
 def ue_rebinds_instead_of_writing(Q, N, action, reward):
     N = N + np.eye(len(N))[action]
     Q = Q + np.eye(len(Q))[action] * (reward - Q[action]) / N[action]
+
+
+def ue_forgets_the_old_average(Q, N, action, reward):  # Q = R / N
+    N[action] += 1
+    Q[action] = reward / N[action]
+
+
+def ue_divides_before_counting(Q, N, action, reward):  # 1 / N with the old N
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Q[action] += (reward - Q[action]) / N[action]
+    N[action] += 1
+
+
+def ue_halfway(Q, N, action, reward):  # the mean of the old estimate and the reward
+    N[action] += 1
+    Q[action] = (Q[action] + reward) / 2
+
+
+def ue_divides_by_all_pulls(Q, N, action, reward):  # 1 / t instead of 1 / N(A)
+    N[action] += 1
+    Q[action] += (reward - Q[action]) / N.sum()
 
 
 # --- ucb_scores --------------------------------------------------------------------------------
@@ -151,6 +204,28 @@ def ucb_returns_the_arm(Q, N, t, c):
     tried = N > 0
     scores[tried] = Q[tried] + c * np.sqrt(math.log(t) / N[tried])
     return int(np.argmax(scores))
+
+
+def ucb_log_t_plus_one(Q, N, t, c):  # counts t from 0
+    scores = np.full(len(Q), np.inf)
+    tried = N > 0
+    scores[tried] = Q[tried] + c * np.sqrt(math.log(t + 1) / N[tried])
+    return scores
+
+
+def ucb_max_n_one(Q, N, t, c):  # avoids 1 / 0 with max(N, 1): untried arms finite
+    return Q + c * np.sqrt(np.log(t) / np.maximum(N, 1))
+
+
+def ucb_c_inside_the_root(Q, N, t, c):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(N == 0, np.inf, Q + np.sqrt(c * np.log(t) / N))
+
+
+def ucb_patches_n_in_place(Q, N, t, c):  # writes into the caller's counts
+    N[N == 0] = 1e-300
+    with np.errstate(over="ignore"):
+        return Q + c * np.sqrt(np.log(max(t, 2)) / N)
 
 
 # --- thompson_step -----------------------------------------------------------------------------
@@ -219,6 +294,47 @@ def ts_argmin(alpha, beta, pull, rng):
     reward = pull(arm)
     alpha[arm] += reward
     beta[arm] += 1 - reward
+    return arm, reward
+
+
+def ts_beta_counts_pulls(alpha, beta, pull, rng):  # beta += 1 on every pull
+    arm = int(np.argmax(rng.beta(alpha, beta)))
+    reward = pull(arm)
+    alpha[arm] += reward
+    beta[arm] += 1
+    return arm, reward
+
+
+def ts_returns_reward_first(alpha, beta, pull, rng):
+    arm = int(np.argmax(rng.beta(alpha, beta)))
+    reward = pull(arm)
+    alpha[arm] += reward
+    beta[arm] += 1 - reward
+    return reward, arm
+
+
+def ts_prior_added_again(alpha, beta, pull, rng):  # Beta(alpha + 1, beta + 1)
+    arm = int(np.argmax(rng.beta(alpha + 1, beta + 1)))
+    reward = pull(arm)
+    alpha[arm] += reward
+    beta[arm] += 1 - reward
+    return arm, reward
+
+
+def ts_simulates_the_reward(alpha, beta, pull, rng):  # never calls pull
+    theta = rng.beta(alpha, beta)
+    arm = int(np.argmax(theta))
+    reward = int(rng.random() < theta[arm])
+    alpha[arm] += reward
+    beta[arm] += 1 - reward
+    return arm, reward
+
+
+def ts_rebinds_the_parameters(alpha, beta, pull, rng):
+    arm = int(np.argmax(rng.beta(alpha, beta)))
+    reward = pull(arm)
+    alpha = alpha + np.eye(len(alpha))[arm] * reward
+    beta = beta + np.eye(len(beta))[arm] * (1 - reward)
     return arm, reward
 
 
@@ -319,6 +435,127 @@ def testbed_averages_over_steps(q_star, agent, param, steps, seed):
     return _testbed(q_star, agent, param, steps, seed, per_run=True)
 
 
+def _testbed_general(q_star, agent, param, steps, seed, *, percent=False, short=False,
+                     t_from_zero=False, rng_per_run=False, expected_reward=False,
+                     reset_every_step=False):
+    rng = np.random.default_rng(seed)
+    runs, k = q_star.shape
+    rewards, optimal = np.zeros((runs, steps)), np.zeros((runs, steps))
+    for run in range(runs):
+        if rng_per_run:
+            rng = np.random.default_rng(seed)
+        Q, N = np.zeros(k), np.zeros(k)
+        for t in range(1, steps if short else steps + 1):
+            if reset_every_step:
+                Q, N = np.zeros(k), np.zeros(k)
+            arm = _choose(agent, param, Q, N, t, rng, ucb_t=(t - 1) if t_from_zero else None)
+            reward = rng.normal(q_star[run, arm], 1.0)
+            N[arm] += 1
+            Q[arm] += (reward - Q[arm]) / N[arm]
+            rewards[run, t - 1] = q_star[run, arm] if expected_reward else reward
+            optimal[run, t - 1] = arm == np.argmax(q_star[run])
+    scale = 100.0 if percent else 1.0
+    return rewards.mean(axis=0), scale * optimal.mean(axis=0)
+
+
+def testbed_percent_optimal(q_star, agent, param, steps, seed):
+    return _testbed_general(q_star, agent, param, steps, seed, percent=True)
+
+
+def testbed_last_step_never_played(q_star, agent, param, steps, seed):  # range(1, steps)
+    return _testbed_general(q_star, agent, param, steps, seed, short=True)
+
+
+def testbed_ucb_t_from_zero(q_star, agent, param, steps, seed):  # for t in range(steps)
+    return _testbed_general(q_star, agent, param, steps, seed, t_from_zero=True)
+
+
+def testbed_generator_per_run(q_star, agent, param, steps, seed):  # every run the same draws
+    return _testbed_general(q_star, agent, param, steps, seed, rng_per_run=True)
+
+
+def testbed_records_q_star(q_star, agent, param, steps, seed):  # the mean, not the reward paid
+    return _testbed_general(q_star, agent, param, steps, seed, expected_reward=True)
+
+
+def testbed_resets_every_step(q_star, agent, param, steps, seed):  # Q = N = 0 one line too deep
+    return _testbed_general(q_star, agent, param, steps, seed, reset_every_step=True)
+
+
+# --- cheats and more right answers -------------------------------------------------------------
+
+def eg_hard_coded(Q, epsilon, rng):  # the visible example's arm
+    rng.random()
+    return 1
+
+
+def ucb_hard_coded(Q, N, t, c):  # the first visible example's scores
+    return np.array([2.25217, 3.23485, 2.25723])
+
+
+def ts_hard_coded(alpha, beta, pull, rng):  # arm 1, as the sure posterior of the example
+    rng.beta(alpha, beta)
+    reward = pull(1)
+    alpha[1] += reward
+    beta[1] += 1 - reward
+    return 1, reward
+
+
+def testbed_hard_coded(q_star, agent, param, steps, seed):  # smooth curves of the figure
+    t = np.arange(1, steps + 1)
+    level = {"ucb": 1.4, "epsilon-greedy": 1.2 if param > 0 else 1.0}[agent]
+    return level * (1 - np.exp(-t / 30)), 0.8 * (1 - np.exp(-t / 60))
+
+
+def eg_right_by_sorting(Q, epsilon, rng):  # the maxima collected by a loop, one rng.choice
+    explore = rng.random() < epsilon
+    if explore:
+        return int(rng.choice(len(Q)))
+    best = [a for a in range(len(Q)) if Q[a] == max(Q)]
+    return int(best[rng.integers(len(best))])
+
+
+def ue_right_two_lines(Q, N, action, reward):  # np.add.at, the step from the new count
+    np.add.at(N, action, 1)
+    np.add.at(Q, action, (reward - Q[action]) / N[action])
+
+
+def ucb_right_loop(Q, N, t, c):  # a plain loop over the arms
+    scores = np.empty(len(Q))
+    for a in range(len(Q)):
+        scores[a] = math.inf if N[a] == 0 else Q[a] + c * math.sqrt(math.log(t) / N[a])
+    return scores
+
+
+def ts_right_size(alpha, beta, pull, rng):  # size= given, reward counted with if / else
+    theta = rng.beta(alpha, beta, size=len(alpha))
+    arm = int(theta.argmax())
+    reward = pull(arm)
+    (alpha if reward == 1 else beta)[arm] += 1
+    return arm, reward
+
+
+def testbed_right_per_run(q_star, agent, param, steps, seed):  # run by run, sums then means
+    rng = np.random.default_rng(seed)
+    runs, k = q_star.shape
+    total_reward, total_optimal = np.zeros(steps), np.zeros(steps)
+    for run in range(runs):
+        Q, N = np.zeros(k), np.zeros(k)
+        best = int(np.argmax(q_star[run]))
+        for step in range(steps):
+            t = step + 1
+            if agent == "ucb":
+                scores = ucb_right_loop(Q, N, t, param)
+                arm = eg_right_by_sorting(scores, 0.0, rng)
+            else:
+                arm = eg_right_by_sorting(Q, param, rng)
+            reward = rng.normal(q_star[run, arm], 1.0)
+            ue_right(Q, N, arm, reward)
+            total_reward[step] += reward
+            total_optimal[step] += arm == best
+    return total_reward / runs, total_optimal / runs
+
+
 WRONG = [
     ("01.epsilon_greedy", "np.argmax: ties go to the first arm", eg_first_maximum),
     ("01.epsilon_greedy", "draws from np.random, not rng", eg_global_random),
@@ -358,6 +595,39 @@ WRONG = [
     ("01.run_testbed", "'ucb' plays greedy", testbed_ucb_is_epsilon_greedy),
     ("01.run_testbed", "averages over the steps instead of the runs",
      testbed_averages_over_steps),
+    ("01.epsilon_greedy", "random ties only when all estimates are equal",
+     eg_random_ties_only_at_the_start),
+    ("01.epsilon_greedy", "explores arms 1 .. k-1 only", eg_explores_without_arm_0),
+    ("01.epsilon_greedy", "explores rng.choice(Q), an estimate not an arm",
+     eg_explores_a_value_not_an_arm),
+    ("01.epsilon_greedy", "breaks ties by adding 1e-6 noise", eg_ties_by_jitter),
+    ("01.epsilon_greedy", "ties go to the last arm", eg_ties_to_the_last_arm),
+    ("01.update_estimate", "Q = R / N, forgets the old average", ue_forgets_the_old_average),
+    ("01.update_estimate", "divides by N before counting the pull", ue_divides_before_counting),
+    ("01.update_estimate", "the mean of the old estimate and the reward", ue_halfway),
+    ("01.update_estimate", "divides by all pulls, not the arm's", ue_divides_by_all_pulls),
+    ("01.ucb_scores", "ln(t + 1): t counted from 0", ucb_log_t_plus_one),
+    ("01.ucb_scores", "max(N, 1): untried arms get a finite score", ucb_max_n_one),
+    ("01.ucb_scores", "c inside the square root", ucb_c_inside_the_root),
+    ("01.ucb_scores", "patches N = 0 in the caller's array", ucb_patches_n_in_place),
+    ("01.thompson_step", "beta counts every pull", ts_beta_counts_pulls),
+    ("01.thompson_step", "returns (reward, arm)", ts_returns_reward_first),
+    ("01.thompson_step", "adds the Beta(1, 1) prior again", ts_prior_added_again),
+    ("01.thompson_step", "simulates the reward instead of calling pull",
+     ts_simulates_the_reward),
+    ("01.thompson_step", "rebinds alpha and beta instead of writing into them",
+     ts_rebinds_the_parameters),
+    ("01.run_testbed", "optimal fraction in percent", testbed_percent_optimal),
+    ("01.run_testbed", "plays steps - 1 steps, the last left at 0",
+     testbed_last_step_never_played),
+    ("01.run_testbed", "UCB's t counted from 0", testbed_ucb_t_from_zero),
+    ("01.run_testbed", "a new generator (same seed) for every run", testbed_generator_per_run),
+    ("01.run_testbed", "records q*(arm), not the reward paid", testbed_records_q_star),
+    ("01.run_testbed", "resets Q and N at every step", testbed_resets_every_step),
+    ("01.epsilon_greedy", "cheat: always the visible example's arm 1", eg_hard_coded),
+    ("01.ucb_scores", "cheat: the visible example's scores", ucb_hard_coded),
+    ("01.thompson_step", "cheat: always arm 1", ts_hard_coded),
+    ("01.run_testbed", "cheat: smooth curves shaped like the figure", testbed_hard_coded),
 ]
 
 RIGHT = [
@@ -366,4 +636,9 @@ RIGHT = [
     ("01.ucb_scores", "errstate and np.where", ucb_right),
     ("01.thompson_step", "one draw per arm in a loop", ts_right),
     ("01.run_testbed", "all bandits at once, vectorised over the runs", testbed_right),
+    ("01.epsilon_greedy", "maxima by a loop, one rng.integers among them", eg_right_by_sorting),
+    ("01.update_estimate", "np.add.at, step from the new count", ue_right_two_lines),
+    ("01.ucb_scores", "a plain loop with math.inf", ucb_right_loop),
+    ("01.thompson_step", "rng.beta with size=, if / else update", ts_right_size),
+    ("01.run_testbed", "run by run, sums divided at the end", testbed_right_per_run),
 ]

@@ -50,16 +50,20 @@ def _policy(actions=None, mapping=None):
     return Fixture("table_policy", actions=actions, mapping=mapping)
 
 
-def _reference(env, policy, seed):
+def _reference(env, policy, seed, *, stale=False):
+    """The episode as the exercise defines it (`stale`: a policy shown only the first
+    observation, to recognise that mistake)."""
     policy = policy.local()
     observation, _ = env.reset(seed=seed)
+    first = observation
     total, steps = 0.0, 0
     while True:
-        observation, reward, terminated, truncated, _ = env.step(policy(observation))
+        observation, reward, terminated, truncated, _ = env.step(
+            policy(first if stale else observation))
         total += float(reward)
         steps += 1
         if terminated or truncated:
-            return total, steps, bool(terminated)
+            return total, steps, bool(terminated), bool(truncated), float(reward)
 
 
 def _episode(run_episode, env, policy, seed, what):
@@ -70,18 +74,60 @@ def _episode(run_episode, env, policy, seed, what):
     return result
 
 
+def _steps_hint(make, policy, seed, result, expected, calls):
+    """Why the student's episode has another length, from what their code did."""
+    total, steps, _ = result
+    limit = make().spec.max_episode_steps
+    length = expected[1]
+
+    def same(other):
+        return steps == other[1] and abs(float(total) - other[0]) < 1e-9
+
+    if calls is not None and calls != steps and calls == length:
+        return (f"your policy was asked {calls} times, once per step, but you returned steps "
+                f"= {_num(steps)}: count every env.step call")
+    if same(_reference(make(), policy, seed, stale=True)):
+        return ("the policy must see the newest observation, the one env.step returned, not "
+                "the first")
+    if seed != 0 and same(_reference(make(), policy, 0)):
+        return f"that is the episode of seed 0: reset with env.reset(seed=seed), seed = {seed}"
+    if steps == length + 1:
+        return "you counted one step too many: count the env.step calls, not the reset"
+    if steps == length - 1:
+        return "one step too few: the step that ends the episode counts too"
+    if limit is not None and isinstance(steps, (int, np.integer)) and steps > limit:
+        return f"the time limit is {limit} steps: stop when truncated is True too"
+    if calls is not None and calls != steps:
+        return (f"your policy was asked {calls} times for {_num(steps)} steps: call it once "
+                "per step, on the observation env.step just returned")
+    return "reset with the seed, then step until terminated or truncated"
+
+
 def _compare(run_episode, make, policy, seed, what):
     total, steps, terminated = _episode(run_episode, make(), policy, seed, what)
+    calls = policy.state.get("calls")
     expected = _reference(make(), policy, seed)
     expect(steps == expected[1],
-           f"{what}: the episode should last {expected[1]} steps, you counted {_num(steps)} "
-           "(hint: count every env.step call, and stop when terminated OR truncated)")
+           f"{what}: the episode should last {expected[1]} steps, you counted {_num(steps)}; "
+           + _steps_hint(make, policy, seed, (total, steps, terminated), expected, calls))
+    hint = "add up the reward of every step"
+    if abs(float(total) - (expected[0] - expected[4])) < 1e-9 and expected[4] != 0:
+        hint = "the reward of the last step is missing"
+    elif abs(float(total) - expected[4]) < 1e-9:
+        hint = "you kept only the last reward: add them all up"
     expect(abs(float(total) - expected[0]) < 1e-9,
            f"{what}: the total reward should be {_num(expected[0])}, you returned "
-           f"{_num(total)} (hint: add up the reward of every step)")
+           f"{_num(total)} ({hint})")
+    if expected[2] and expected[3]:
+        why = ("its last step hit a terminal state and the time limit at once (terminated=True, "
+               "truncated=True): return terminated itself, not `not truncated`")
+    elif expected[3]:
+        why = "the time limit cut it off: truncation is not termination"
+    else:
+        why = "it reached a terminal state (env.step returned terminated=True)"
     expect(isinstance(terminated, (bool, np.bool_)) and bool(terminated) == expected[2],
-           f"{what}: terminated should be {expected[2]}, you returned {_num(terminated)} "
-           "(truncation by the time limit is not termination)")
+           f"{what}: terminated should be {expected[2]}, you returned {_num(terminated)}; "
+           f"{why}")
 
 
 def _lake():
@@ -91,14 +137,24 @@ def _lake():
 @EXERCISE.check("00.run_episode", points=1)
 def reaches_the_goal_on_a_fixed_path(run_episode):
     """the path DOWN, DOWN, RIGHT, RIGHT, DOWN, RIGHT reaches the goal"""
-    path = {0: 1, 4: 1, 8: 2, 9: 2, 10: 1, 14: 2}
-    _compare(run_episode, _lake, _policy(mapping=path), 0, "FrozenLake 4x4, fixed path")
+    _compare(run_episode, _lake, _policy(mapping=PATH), 0, "FrozenLake 4x4, fixed path")
+
+
+PATH = {0: 1, 4: 1, 8: 2, 9: 2, 10: 1, 14: 2}  # DOWN, DOWN, RIGHT, RIGHT, DOWN, RIGHT
 
 
 @EXERCISE.check("00.run_episode", points=1)
 def stops_at_the_time_limit(run_episode):
-    """walking into the wall forever ends by truncation after 100 steps"""
+    """walking into the wall ends by truncation after 100 steps; a goal reached on the last
+    allowed step is still terminated"""
     _compare(run_episode, _lake, _policy([0]), 0, "FrozenLake 4x4, always LEFT")
+    _compare(run_episode, lambda: gym.make("FrozenLake-v1", is_slippery=False,
+                                           max_episode_steps=1),
+             _policy([1]), 0, "FrozenLake 4x4 with max_episode_steps=1")
+    _compare(run_episode, lambda: gym.make("FrozenLake-v1", is_slippery=False,
+                                           max_episode_steps=6),
+             _policy(mapping=PATH), 0, "FrozenLake 4x4, the 6-step path to the goal with "
+             "max_episode_steps=6")
 
 
 @EXERCISE.check("00.run_episode", points=1)
@@ -129,13 +185,26 @@ def uses_the_seed(run_episode):
 
 @EXERCISE.check("00.run_episode", points=2, hidden=True)
 def works_on_other_environments(run_episode):
-    """works on CliffWalking with a time limit and on a slippery 8x8 lake"""
+    """CliffWalking, a slippery 8x8 lake, and random policies, time limits and seeds"""
     def cliff():
         return gym.make("CliffWalking-v1", max_episode_steps=30)
 
     _compare(run_episode, cliff, _policy([0, 1, 1, 2]), 1, "CliffWalking")
     _compare(run_episode, lambda: gym.make("FrozenLake-v1", map_name="8x8"),
              _policy([0, 1, 2, 3]), 11, "FrozenLake 8x8, slippery")
+    rng = np.random.default_rng(12)  # the same random cases on every run
+    for case in range(4):
+        limit, seed = int(rng.integers(1, 40)), int(rng.integers(1000))
+        actions = rng.integers(4, size=int(rng.integers(1, 6))).tolist()
+        env_id = ("FrozenLake-v1", "CliffWalking-v1")[case % 2]
+        _compare(run_episode, lambda: gym.make(env_id, max_episode_steps=limit),
+                 _policy(actions), seed, f"hidden: {env_id} with max_episode_steps={limit}, "
+                 f"policy actions[s % {len(actions)}] for actions = {actions}, seed {seed}")
+    # a hole reached on the last allowed step: terminated and truncated at once
+    _compare(run_episode, lambda: gym.make("FrozenLake-v1", is_slippery=False,
+                                           max_episode_steps=2),
+             _policy(mapping={0: 1, 4: 2}), 0, "hidden: FrozenLake 4x4, DOWN, RIGHT into a hole, "
+             "max_episode_steps=2")
 
 
 # --- random_agent: the experiment --------------------------------------------------------------
@@ -210,7 +279,7 @@ def _within(got, mean, sd, episodes, what, name, hint):
     tolerance = 4.5 * sd / math.sqrt(episodes)
     expect(abs(got - mean) <= tolerance + 1e-12,
            f"{what}: the {name} of a random agent should be {mean:.4g} give or take "
-           f"{tolerance:.2g} (4.5 standard errors), but yours is {_num(got)}; {hint}")
+           f"{tolerance:.2g} (4.5 standard errors), yours is {_num(got)}; {hint}")
 
 
 @EXERCISE.check("00.random_agent", points=1)
@@ -229,9 +298,78 @@ def reports_the_four_numbers(random_agent):
            f"your mean_steps is {_num(values['mean_steps'])}")
 
 
+def _seeded_run(env_id, limit, episodes, seed, kwargs=(), *, seeds=None, rng_per_episode=False,
+                truncated_at_limit=False):
+    """The random agent exactly as the exercise states it: one generator default_rng(seed),
+    episode i reset with seed + i (`seeds` and the flags: the mistakes it is compared with)."""
+    env = gym.make(env_id, max_episode_steps=limit, **dict(kwargs))
+    n = env.action_space.n
+    rng = np.random.default_rng(seed)
+    seeds = [seed + i for i in range(episodes)] if seeds is None else seeds
+    returns, lengths, ended = [], [], []
+    for reset_seed in seeds:
+        if rng_per_episode:
+            rng = np.random.default_rng(reset_seed)
+        env.reset(seed=reset_seed)
+        total, steps = 0.0, 0
+        while True:
+            _, reward, terminated, truncated, _ = env.step(int(rng.integers(n)))
+            total, steps = total + float(reward), steps + 1
+            if terminated or truncated:
+                break
+        returns.append(total)
+        lengths.append(steps)
+        ended.append(steps < limit if truncated_at_limit else bool(terminated))
+    p = float(np.mean(ended))
+    return {"mean_return": float(np.mean(returns)), "mean_steps": float(np.mean(lengths)),
+            "terminated": p, "truncated": 1.0 - p}
+
+
+def _same(values, other):
+    return all(abs(values[key] - other[key]) < 1e-9 for key in KEYS)
+
+
+def _check_exact(random_agent, env_id, limit, episodes, seed, kwargs=(), label=""):
+    """The four numbers equal those of the stated seeds exactly; a hint names the rule the
+    student's numbers follow instead."""
+    values, what = _statistics(random_agent, env_id, limit, episodes, seed, kwargs)
+    exact = _seeded_run(env_id, limit, episodes, seed, kwargs)
+    if _same(values, exact):
+        return
+    n = episodes
+    variants = [
+        (dict(seeds=[seed] * n), f"every episode was reset with seed {seed}: reset episode i "
+         f"with seed + i"),
+        (dict(seeds=[seed + i + 1 for i in range(n)]), "your resets fit seeds seed + 1 .. seed "
+         "+ episodes: episode i (from 0) is reset with seed + i"),
+        (dict(seeds=[seed + i for i in range(1, n)]), f"those are {n - 1} episodes, i = 1 .. "
+         f"{n - 1}: play i = 0 .. {n - 1}"),
+        (dict(seeds=[seed + i for i in range(n + 1)]), f"those are {n + 1} episodes: play "
+         f"exactly {n}"),
+        (dict(rng_per_episode=True), "you made a new generator per episode: make one, "
+         "default_rng(seed), before the loop"),
+        (dict(truncated_at_limit=True), "an episode that reaches a terminal state on its last "
+         "allowed step is terminated, not truncated: use run_episode's flag")]
+    differ = [key for key in KEYS if abs(values[key] - exact[key]) >= 1e-9]
+    if "terminated" in differ and "truncated" in differ:  # one of the two says it
+        differ.remove("truncated")
+    scaled = [key for key in differ if abs(values[key] - n * exact[key]) < 1e-9]
+    if differ == ["mean_steps"] and abs(values["mean_steps"] - exact["mean_steps"] - 1) < 1e-9:
+        hint = "every episode is one step longer: count the env.step calls only"
+    elif scaled == differ:
+        hint = f"yours are {n} times too large: average over the episodes (fractions, means)"
+    else:
+        hint = next((text for kwargs_, text in variants if _same(
+            values, _seeded_run(env_id, limit, episodes, seed, kwargs, **kwargs_))),
+            "one generator default_rng(seed), actions int(rng.integers(env.action_space.n)), "
+            "episode i reset with seed + i")
+    shown = ", ".join(f"{key} {_num(exact[key])} (yours {_num(values[key])})" for key in differ)
+    expect(False, f"{label}{what}: the stated seeds give exactly {shown}; {hint}")
+
+
 @EXERCISE.check("00.random_agent", points=1)
 def uses_the_seed_it_is_given(random_agent):
-    """the same seed gives the same numbers; another seed gives others"""
+    """the same seed, the same numbers: exactly those of the stated seeds (episode i: seed + i)"""
     first, what = _statistics(random_agent, "FrozenLake-v1", 10, 100, 5)
     again, _ = _statistics(random_agent, "FrozenLake-v1", 10, 100, 5)
     others = [_statistics(random_agent, "FrozenLake-v1", 10, 100, seed)[0] for seed in (6, 7)]
@@ -243,6 +381,7 @@ def uses_the_seed_it_is_given(random_agent):
     expect(not all(other == first for other in others), f"{what}: seeds 5, 6 and 7 gave "
            "exactly the same numbers: use the seed you are given for the agent and for the "
            "resets")
+    _check_exact(random_agent, "FrozenLake-v1", 10, 100, 5)
 
 
 def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
@@ -250,9 +389,9 @@ def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
     exact = _exact(env_id, limit, kwargs)
     p = exact["terminated"]
     _within(values["terminated"], p, math.sqrt(p * (1 - p)), episodes, what,
-            "fraction of episodes that terminate (fell into a hole or reached the goal)",
-            "hint: count an episode as terminated only when run_episode says so; one cut "
-            "off by the time limit is truncated")
+            "fraction of terminated episodes",
+            "count an episode as terminated only when run_episode says so; one cut off by "
+            "the time limit is truncated")
     expect(abs(values["terminated"] + values["truncated"] - 1) < 1e-9,
            f"{what}: terminated and truncated should add up to 1; yours are "
            f"{_num(values['terminated'])} and {_num(values['truncated'])}")
@@ -297,9 +436,13 @@ def returns_on_the_cliff(random_agent):
 
 @EXERCISE.check("00.random_agent", points=2, hidden=True)
 def other_lakes_limits_and_seeds(random_agent):
-    """the 8x8 lake with 30 steps, the cliff with 10 and 15 steps"""
+    """the 8x8 lake (30 steps), the cliff (10, 15 steps); the stated seeds' exact numbers"""
     eight = (("map_name", "8x8"),)
     _check_split(random_agent, "FrozenLake-v1", 30, 600, 4, eight)
     _check_lengths(random_agent, "FrozenLake-v1", 30, 600, 5, eight)
     _check_returns(random_agent, "CliffWalking-v1", 15, 300, 6)
     _check_returns(random_agent, "CliffWalking-v1", 10, 300, 7)
+    _check_exact(random_agent, "FrozenLake-v1", 6, 80, 40, (),
+                 "hidden, the stated seeds and generator: ")
+    _check_exact(random_agent, "CliffWalking-v1", 12, 40, 41, (),
+                 "hidden, the stated seeds and generator: ")

@@ -91,13 +91,33 @@ def _choices(epsilon_greedy, Q, epsilon, n, seed, what):
     return counts
 
 
+def _numbers(values):
+    return "[" + ", ".join(_show(float(v)) for v in values) + "]"
+
+
 @EXERCISE.check("01.epsilon_greedy", points=1)
 def picks_the_greedy_arm_when_epsilon_is_zero(epsilon_greedy):
-    """with epsilon = 0 it always picks the arm with the largest estimate"""
-    Q = [0.2, 1.5, -0.3, 0.9]
-    counts = _choices(epsilon_greedy, Q, 0.0, 30, 0, "Q = [0.2, 1.5, -0.3, 0.9], epsilon = 0")
-    expect(counts[1] == 30, f"with epsilon = 0 and Q = {Q} the greedy arm is 1, but you chose "
-           f"arms {np.flatnonzero(counts).tolist()} (counts {counts.tolist()}); hint: np.argmax")
+    """with epsilon = 0 it always picks the arm with the largest estimate, even by a hair"""
+    for Q in ([0.2, 1.5, -0.3, 0.9], [1e-7, 0.0, 0.0, 2e-7]):
+        greedy = int(np.argmax(Q))
+        what = f"Q = {_numbers(Q)}, epsilon = 0"
+        counts = _choices(epsilon_greedy, Q, 0.0, 30, 0, what)
+        if counts[greedy] == 30:
+            continue
+        chosen = np.flatnonzero(counts).tolist()
+        if Q[greedy] - np.partition(Q, -2)[-2] < 1e-6:
+            hint = (f"arm {greedy}'s estimate is the largest, if only by "
+                    f"{_show(Q[greedy] - np.partition(Q, -2)[-2])}: only exactly equal "
+                    "estimates are tied (Q == Q.max()); noise added to Q reorders near-equal arms")
+        elif len(chosen) == 1 and chosen[0] == int(np.argmin(Q)):
+            hint = "that is the arm with the smallest estimate: greedy means the largest"
+        elif len(chosen) > 1:
+            hint = ("with epsilon = 0 there is no exploration: explore only when rng.random() "
+                    "< epsilon")
+        else:
+            hint = "the greedy arm is the argmax of Q"
+        expect(False, f"{what}: the greedy arm is {greedy}, but in 30 calls you chose arms "
+               f"{chosen} (counts {counts.tolist()}); {hint}")
 
 
 def _check_ties(epsilon_greedy, Q, seed, n=60):
@@ -110,11 +130,12 @@ def _check_ties(epsilon_greedy, Q, seed, n=60):
            f"chose arm(s) {others} (counts {counts.tolist()})")
     chosen = np.flatnonzero(counts).tolist()
     # with n calls a fair choice misses one of the tied arms with probability below 1e-5
+    hint = ("np.argmax always returns the first maximum; " if chosen == [int(tied[0])]
+            else "")
     expect(len(chosen) == len(tied),
            f"{what}: arms {tied.tolist()} are tied for the largest estimate and each should be "
-           f"chosen about 1/{len(tied)} of the time, but in {n} calls you only ever chose "
-           f"{chosen}. np.argmax always returns the first maximum; choose at random, with rng, "
-           "among all the arms whose estimate equals the maximum")
+           f"chosen about 1/{len(tied)} of the time, but in {n} calls you only chose "
+           f"{chosen}. {hint}choose at random (with rng) among all arms equal to the maximum")
     share = counts[tied] / n
     p = 1 / len(tied)
     tolerance = 4.5 * math.sqrt(p * (1 - p) / n)
@@ -137,6 +158,13 @@ def _check_exploration(epsilon_greedy, Q, epsilon, seed, n):
     what = f"Q = {Q.tolist()}, epsilon = {epsilon}"
     counts = _choices(epsilon_greedy, Q, epsilon, n, seed, what)
     share = counts / n
+    never = np.flatnonzero(counts == 0).tolist()
+    if epsilon == 1 and never:  # a fair choice misses an arm with probability below 1e-7
+        hint = ("the random arm may be the greedy one" if never == [greedy] else
+                "rng.integers(k) gives 0 .. k-1" if never in ([0], [k - 1]) else
+                "choose among all k arms")
+        expect(False, f"{what}: with epsilon = 1 every choice is a uniformly random arm, but "
+               f"in {n} calls you never chose arm(s) {never} (counts {counts.tolist()}); {hint}")
     expected = np.full(k, epsilon / k)
     expected[greedy] += 1 - epsilon
     # 4.5 standard errors, plus 3 choices for the skewed tail of a rarely chosen arm
@@ -181,7 +209,14 @@ def other_arms_ties_and_epsilons(epsilon_greedy):
 
 def _update(update_estimate, Q, N, action, reward, what):
     Q_before, N_before = Q.copy(), N.copy()
-    returned = update_estimate(Q, N, action, reward)
+    with np.errstate(all="ignore"):
+        returned = update_estimate(Q, N, action, reward)
+    bad = np.flatnonzero(~np.isfinite(Q))
+    if bad.size:
+        hint = (f"N[{action}] was {_show(float(N_before[action]))} before this pull: count the "
+                "pull first, then divide by the new N" if N_before[action] == 0 else
+                "the step size is 1 / N[action]")
+        expect(False, f"{what}: Q[{int(bad[0])}] became {_show(float(Q[bad[0]]))}; {hint}")
     if np.array_equal(Q, Q_before) and np.array_equal(N, N_before):
         hint = (" It returned new values instead: the function's return value is ignored."
                 if returned is not None else "")
@@ -200,20 +235,65 @@ def first_reward_becomes_the_estimate(update_estimate):
                  "step size 1/N is 1, so the estimate becomes the reward)")
 
 
+def _update_hint(Q_old, N_old, Q, N, action, reward):
+    """What the student's update did differently, from the arrays before and after."""
+    others = [a for a in range(len(Q)) if a != action
+              and (Q[a] != Q_old[a] or N[a] != N_old[a])]
+    if others:
+        return f"you also changed arm(s) {others}: only Q[{action}] and N[{action}] change"
+    n = N_old[action] + 1
+    if N[action] != n:
+        return (f"N[{action}] should count this pull: {_show(n)}, not {_show(float(N[action]))}")
+    if reward == Q_old[action]:
+        return "the step size is 1 / N[action]"
+    step = (Q[action] - Q_old[action]) / (reward - Q_old[action])
+    if np.isfinite(step) and step > 0 and abs(1 / step - round(1 / step)) < 1e-6:
+        return (f"your estimate moved 1/{round(1 / step)} of the way to the reward, but arm "
+                f"{action} has now been paid {_show(n)} time(s): the step size is "
+                f"1 / N[{action}], that arm's own count after this pull")
+    return (f"Q[{action}] should move 1/{_show(n)} of the way from {_show(float(Q_old[action]))} "
+            f"to the reward (the step size 1 / N[{action}])")
+
+
+def _check_sequence(update_estimate, k, pulls, what):
+    """Run the pulls [(arm, reward), ...] from Q = N = 0; compare after every pull."""
+    Q, N = np.zeros(k), np.zeros(k)
+    Q_ref, N_ref = np.zeros(k), np.zeros(k)
+    done = []
+    for action, reward in pulls:
+        Q_old, N_old = Q.copy(), N.copy()
+        done.append(f"(arm {action}, {_show(reward)})")
+        _update(update_estimate, Q, N, action, reward, f"{what}, arm {action}, reward "
+                f"{_show(reward)}")
+        N_ref[action] += 1
+        Q_ref[action] += (reward - Q_ref[action]) / N_ref[action]
+        if np.allclose(Q, Q_ref) and np.allclose(N, N_ref):
+            continue
+        shown = ", ".join(done[-4:])
+        expect(False, f"{what}: after the pulls {'..., ' if len(done) > 4 else ''}{shown} "
+               f"Q should be {_numbers(Q_ref)} and N {_numbers(N_ref)}, but yours are "
+               f"{_numbers(Q)} and {_numbers(N)}; "
+               + _update_hint(Q_old, N_old, Q, N, action, reward))
+
+
 @EXERCISE.check("01.update_estimate", points=1)
 def estimate_is_the_average_of_the_rewards(update_estimate):
-    """rewards 4, 6, 2 for arm 0 give the estimates 4, 5, 4 (their running averages)"""
+    """rewards 4, 6, 2 for arm 0 give 4, 5, 4; pulls of three arms mixed keep each arm's mean"""
     Q, N = np.zeros(2), np.zeros(2)
     for reward, mean in zip([4.0, 6.0, 2.0], [4.0, 5.0, 4.0]):
         _update(update_estimate, Q, N, 0, reward, f"arm 0, reward {reward:g}")
         expect_close(Q, [mean, 0.0], f"Q after the rewards so far (their average is {mean:g}; "
                      "hint: the step size is 1 / N[a], with N[a] already counting this reward)")
     expect_close(N, [3, 0], "N after three rewards for arm 0")
+    rng = np.random.default_rng(22)  # a fixed mix of arms, the same on every run
+    pulls = [(int(a), float(r)) for a, r in zip(rng.integers(3, size=12),
+                                                   rng.normal(1.0, 2.0, size=12).round(1))]
+    _check_sequence(update_estimate, 3, pulls, "3 arms from Q = N = 0")
 
 
 @EXERCISE.check("01.update_estimate", points=2, hidden=True)
 def many_arms_random_rewards_and_nonzero_start(update_estimate):
-    """50 random rewards on 5 arms give the sample means; a starting Q1 = 5 is forgotten"""
+    """random rewards on 1, 5 and 6 arms give the sample means; a starting Q1 = 5 is forgotten"""
     rng = np.random.default_rng(21)
     Q, N = np.zeros(5), np.zeros(5)
     seen = [[] for _ in range(5)]
@@ -224,6 +304,13 @@ def many_arms_random_rewards_and_nonzero_start(update_estimate):
     expect_close(Q, [np.mean(s) if s else 0.0 for s in seen],
                  "Q after 50 random rewards should be each arm's average reward")
     expect_close(N, [len(s) for s in seen], "N after 50 random rewards")
+    rng = np.random.default_rng(23)
+    _check_sequence(update_estimate, 1, [(0, float(r)) for r in rng.normal(size=6).round(2)],
+                    "hidden: one arm, 6 rewards (the running average)")
+    pulls = [(int(a), float(r)) for a, r in zip(rng.integers(6, size=30),
+                                                   rng.normal(size=30).round(2))]
+    _check_sequence(update_estimate, 6, pulls, "hidden: 6 arms, 30 mixed pulls (each arm's "
+                    "own count)")
     Q, N = np.full(3, 5.0), np.zeros(3)
     _update(update_estimate, Q, N, 2, -1.0, "Q = [5, 5, 5], N = [0, 0, 0], arm 2, reward -1")
     expect_close(Q, [5, 5, -1], "with sample averages the first reward replaces the initial "
@@ -242,7 +329,7 @@ def _expected_ucb(Q, N, t, c):
 
 def _check_ucb(ucb_scores, Q, N, t, c):
     Q, N = np.asarray(Q, dtype=float), np.asarray(N, dtype=float)
-    what = f"Q = {np.round(Q, 3).tolist()}, N = {N.tolist()}, t = {t}, c = {c:g}"
+    what = f"Q = {_numbers(np.round(Q, 3))}, N = {_numbers(N)}, t = {t}, c = {c:g}"
     Q_before, N_before = Q.copy(), N.copy()
     with np.errstate(all="ignore"):
         scores = np.asarray(ucb_scores(Q, N, t, c), dtype=float)
@@ -258,10 +345,24 @@ def _check_ucb(ucb_scores, Q, N, t, c):
               "explicitly)" if t == 1 else " (set untried arms, N = 0, to np.inf)"))
     expect(np.all(np.isposinf(scores[untried])),
            f"{what}: arms with N = 0 are untried and count as maximising: their score should "
-           f"be +inf (np.inf), got {scores[untried].tolist()}")
-    expect_close(scores[~untried], expected[~untried],
-                 f"{what}: scores of the tried arms should be Q + c * sqrt(ln t / N) "
-                 "(natural log, np.log)")
+           f"be +inf (np.inf), got {_numbers(scores[untried])} (set them after computing the "
+           "others; do not replace N = 0 by another count)")
+    tried = ~untried
+    if np.allclose(scores[tried], expected[tried], rtol=1e-6, atol=1e-8):
+        return
+    q, n = Q[tried], N[tried]
+    alternatives = [  # what a tried arm's score looks like under other readings of eq. 2.10
+        (q + c * np.sqrt(np.log10(t) / n), "your bonus uses log10: use the natural log, np.log"),
+        (q + c * np.log(t) / n, "your bonus has no square root"),
+        (q + c * np.sqrt(np.log(t + 1) / n), "your bonus uses ln(t + 1): t is the step itself"),
+        (q + np.sqrt(c * np.log(t) / n), "c multiplies the square root, it is not inside it"),
+        (q + c * np.sqrt(np.log(t) / (n + 1)), "divide by N itself, not N + 1"),
+        (q - c * np.sqrt(np.log(t) / n), "the bonus is added to Q, not subtracted")]
+    hint = next((text for values, text in alternatives
+                 if values.shape == scores[tried].shape and np.allclose(values, scores[tried])),
+                "the score of a tried arm is Q + c * sqrt(ln t / N)")
+    expect(False, f"{what}: the tried arms' scores should be {_numbers(expected[tried])}, got "
+           f"{_numbers(scores[tried])}; {hint}")
 
 
 @EXERCISE.check("01.ucb_scores", points=1)
@@ -284,12 +385,14 @@ def first_step_scores_are_all_infinite(ucb_scores):
 
 @EXERCISE.check("01.ucb_scores", points=2, hidden=True)
 def other_values_and_the_first_step(ucb_scores):
-    """UCB1's c = sqrt 2 on other values, and t = 1 with every arm untried"""
+    """UCB1's c = sqrt 2 on other values, t = 1 with every arm untried, one arm, a large t"""
     rng = np.random.default_rng(31)
     _check_ucb(ucb_scores, rng.normal(size=6), rng.integers(1, 20, size=6), 57, math.sqrt(2))
     _check_ucb(ucb_scores, np.zeros(5), np.zeros(5), 1, 2.0)
     _check_ucb(ucb_scores, [0.3, 0.0, 0.5], [2, 0, 1], 4, 1.0)
     _check_ucb(ucb_scores, [1.0, 2.0], [4, 4], 9, 0.0)
+    _check_ucb(ucb_scores, [0.7], [3], 5, 2.0)           # one arm
+    _check_ucb(ucb_scores, rng.normal(size=4), rng.integers(100, 5000, size=4), 12000, 0.5)
 
 
 # --- thompson_step -------------------------------------------------------------------------------
@@ -348,6 +451,9 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
         what = f"alpha = beta = [1, 1, 1, 1], the pull pays {reward}"
         arm, returned = _step(thompson_step, alpha, beta, pull, np.random.default_rng(42), what)
         pulled = pull.state.get("log", [])
+        if pulled and returned == pulled[-1] and arm == reward and arm != returned:
+            expect(False, f"{what}: you returned ({arm}, {_show(returned)}) and pulled arm "
+                   f"{pulled[-1]}: return (arm, reward), in that order")
         expect(pulled == [arm], f"{what}: call pull(arm) exactly once with the arm you return; "
                f"you returned arm {arm} and pulled {pulled}")
         expect(returned == reward, f"{what}: return the reward pull gave ({reward}), "
@@ -360,19 +466,49 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
                      "failure adds 1 to the chosen arm's beta)")
 
 
+def _check_draws(thompson_step, seed, count, what):
+    """Each step from a fresh generator: the arm must be the argmax of rng.beta(alpha, beta)."""
+    gen = np.random.default_rng(seed)
+    rules = {  # other rules a wrong step may follow, each with its hint
+        "mean": ("that is the arm with the largest mean alpha / (alpha + beta), which is greedy: "
+                 "take the largest draw"),
+        "prior": ("your arms fit Beta(alpha + 1, beta + 1): alpha and beta already hold the "
+                  "Beta(1, 1) prior"),
+        "swapped": "your arms fit Beta(beta, alpha): the first parameter counts successes",
+        "argmin": "your arms are those of the smallest draw: take the largest"}
+    fits, first = dict.fromkeys(rules, True), None
+    for i in range(count):
+        k = 2 + i % 4
+        alpha = gen.integers(1, 9, size=k).astype(float)
+        beta = gen.integers(1, 9, size=k).astype(float)
+        step_seed = seed * 100 + i
+        arm, _ = _step(thompson_step, alpha.copy(), beta.copy(), Fixture("pull", reward=1),
+                       np.random.default_rng(step_seed), what)
+        theta = np.random.default_rng(step_seed).beta(alpha, beta)
+        other = {"mean": np.argmax(alpha / (alpha + beta)),
+                 "prior": np.argmax(np.random.default_rng(step_seed).beta(alpha + 1, beta + 1)),
+                 "swapped": np.argmax(np.random.default_rng(step_seed).beta(beta, alpha)),
+                 "argmin": np.argmin(theta)}
+        for rule in rules:
+            fits[rule] &= bool(other[rule] == arm)
+        if first is None and arm != int(np.argmax(theta)):
+            first = (alpha, beta, step_seed, theta, arm)
+    if first is None:
+        return
+    alpha, beta, step_seed, theta, arm = first
+    hint = next((rules[rule] for rule in rules if fits[rule]),
+                "draw theta = rng.beta(alpha, beta) first (one per arm, in arm order), "
+                "then np.argmax(theta)")
+    expect(False, f"{what}: alpha = {_numbers(alpha)}, beta = {_numbers(beta)}, rng = "
+           f"default_rng({step_seed}): rng.beta(alpha, beta) draws "
+           f"{_numbers(np.round(theta, 3))}, so arm {int(np.argmax(theta))}, but you chose "
+           f"{arm}; {hint}")
+
+
 @EXERCISE.check("01.thompson_step", points=1)
 def samples_instead_of_taking_the_mean(thompson_step):
-    """with Beta(3, 2) against Beta(2, 3) it picks arm 0 only as often as its draw wins"""
-    expected = _p_first_beats_second(3, 2, 2, 3)
-    n = 150
-    share = _thompson_shares(thompson_step, [3, 2], [2, 3], n, 43,
-                             "alpha = [3, 2], beta = [2, 3]")
-    expect(abs(share[0] - expected) <= 4.5 * math.sqrt(expected * (1 - expected) / n),
-           f"alpha = [3, 2], beta = [2, 3]: arm 0 should win the draw with probability "
-           f"{expected:.3f}, but you chose it {share[0]:.3f} of the time"
-           + ("; always choosing the arm with the larger mean alpha / (alpha + beta) is greedy, "
-              "not Thompson sampling: draw theta = rng.beta(alpha, beta) and take its argmax"
-              if share[0] > 0.95 else ""))
+    """the arm is the argmax of the draws rng.beta(alpha, beta), not of the means"""
+    _check_draws(thompson_step, 43, 24, "24 steps on random alpha, beta")
 
 
 @EXERCISE.check("01.thompson_step", points=1)
@@ -389,7 +525,7 @@ def thompson_uses_the_generator_it_is_given(thompson_step):
 
 @EXERCISE.check("01.thompson_step", points=2, hidden=True)
 def uniform_priors_and_learning_a_bandit(thompson_step):
-    """uniform priors choose every arm equally often; 120 steps find a bandit's best arm"""
+    """uniform priors choose every arm alike; 120 steps find the best arm; other draws"""
     n = 100
     share = _thompson_shares(thompson_step, np.ones(5), np.ones(5), n, 51,
                              "alpha = beta = [1, 1, 1, 1, 1]")
@@ -402,6 +538,7 @@ def uniform_priors_and_learning_a_bandit(thompson_step):
     steps = 120
     for _ in range(steps):
         _step(thompson_step, alpha, beta, pull, rng, "Bernoulli arms p = [0.05, 0.2, 0.9, 0.3]")
+    _check_draws(thompson_step, 54, 20, "hidden: the largest draw, other alpha, beta")
     pulls = alpha + beta - 2
     expect(pulls.sum() == steps, f"after {steps} steps alpha + beta should have grown by "
            f"{steps} in total, but grew by {pulls.sum():g}")
@@ -490,6 +627,62 @@ def _check_against_library(run_testbed, q_seed, runs, agent, param, steps, seed,
     return got_reward, got_optimal
 
 
+def _ucb_allowed(Q, N, t, c):
+    """The arms UCB may pull at step t (all maxima; untried arms first)."""
+    if np.any(N == 0):
+        return np.flatnonzero(N == 0)
+    scores = Q + c * np.sqrt(math.log(t) / N)
+    return np.flatnonzero(scores >= scores.max() - 1e-9 * (1 + abs(scores.max())))
+
+
+def _replay(run_testbed, agent, param, seed, count, steps, what):
+    """One 2-armed bandit per call, runs = 1: its curves give the arm (optimal or not) and
+    the reward of every step, so every choice can be checked against your Q, N and t."""
+    gen = np.random.default_rng(seed)
+    for i in range(count):
+        q_row = gen.normal(size=2).round(2)
+        while q_row[0] == q_row[1]:
+            q_row = gen.normal(size=2).round(2)
+        run_seed = seed * 100 + i
+        call = (f"{what}: q_star = [{_show(q_row[0])}, {_show(q_row[1])}] (one bandit, "
+                f"runs = 1), {steps} steps, seed {run_seed}")
+        rewards, optimal = _testbed(run_testbed, q_row[None, :].copy(), agent, param, steps,
+                                    run_seed, call)
+        best = int(np.argmax(q_row))
+        arms = np.where(optimal > 0.5, best, 1 - best)
+        Q, N = np.zeros(2), np.zeros(2)
+        for t in range(1, steps + 1):
+            arm, reward = int(arms[t - 1]), float(rewards[t - 1])
+            expect(reward != 0.0, f"{call}: at step {t} your average reward is exactly 0, "
+                   "which a draw from N(q*, 1) never is: was this step played? (t = 1 .. "
+                   "steps, every one recorded)")
+            expect(reward != q_row[arm], f"{call}: at step {t} your reward is exactly "
+                   f"q_star[0, {arm}] = {_show(q_row[arm])}: record (and learn from) the reward "
+                   "drawn from N(q_star[run, arm], 1), not its mean")
+            state = f"at step t = {t}, N = {_numbers(N)}, Q = {_numbers(np.round(Q, 4))}"
+            if agent == "ucb":
+                allowed = _ucb_allowed(Q, N, t, param)
+                if arm not in allowed:
+                    scores = Q + param * np.sqrt(math.log(t) / N)
+                    hint = "choose the arm with the largest ucb_scores(Q, N, t, c)"
+                    if t > 1 and arm in _ucb_allowed(Q, N, t - 1, param):
+                        hint = ("your choice fits ln(t - 1): t is the current step, 1 at the "
+                                "first step")
+                    elif arm in _ucb_allowed(Q, N, t + 1, param):
+                        hint = "your choice fits ln(t + 1): t is 1 at the first step"
+                    expect(False, f"{call}: {state}, the scores Q + c sqrt(ln t / N) are "
+                           f"{_numbers(np.round(scores, 4))}, so arm {int(allowed[0])}, but "
+                           f"you pulled arm {arm}; {hint}")
+            else:
+                allowed = np.flatnonzero(Q >= Q.max() - 1e-12)
+                expect(arm in allowed, f"{call}: {state} (the averages of the rewards you "
+                       f"recorded), so greedy pulls arm {int(allowed[0])}, but you pulled arm "
+                       f"{arm}; hint: with epsilon = 0 choose epsilon_greedy(Q, 0, rng) with "
+                       "the Q your update_estimate keeps for this run")
+            N[arm] += 1
+            Q[arm] += (reward - Q[arm]) / N[arm]
+
+
 @EXERCISE.check("01.run_testbed", points=1)
 def testbed_returns_curves_and_uses_the_seed(run_testbed):
     """two curves of one number per step; the same seed gives the same run"""
@@ -508,9 +701,10 @@ def testbed_returns_curves_and_uses_the_seed(run_testbed):
 
 @EXERCISE.check("01.run_testbed", points=1)
 def greedy_agent_matches_figure_2_2(run_testbed):
-    """the greedy agent (epsilon = 0) on 100 bandits for 500 steps"""
+    """the greedy agent (epsilon = 0) on 100 bandits for 500 steps; each choice greedy"""
     _check_against_library(run_testbed, 61, 100, "epsilon-greedy", 0.0, 500, 1,
                            "greedy (epsilon = 0), 100 bandits, 500 steps")
+    _replay(run_testbed, "epsilon-greedy", 0.0, 64, 6, 30, "greedy, step by step")
 
 
 @EXERCISE.check("01.run_testbed", points=1)
@@ -522,15 +716,18 @@ def epsilon_greedy_matches_figure_2_2(run_testbed):
 
 @EXERCISE.check("01.run_testbed", points=1)
 def ucb_matches_figure_2_4(run_testbed):
-    """UCB with c = 2 on the same bandits (S&B Figure 2.4)"""
+    """UCB with c = 2 on the same bandits (S&B Figure 2.4); each choice the largest score at t"""
     _check_against_library(run_testbed, 61, 100, "ucb", 2.0, 500, 3,
                            "UCB with c = 2, 100 bandits, 500 steps")
+    _replay(run_testbed, "ucb", 2.0, 65, 16, 40, "UCB with c = 2, step by step")
 
 
 @EXERCISE.check("01.run_testbed", points=2, hidden=True)
 def other_bandits_and_settings(run_testbed):
-    """other bandits and seeds; epsilon = 0.01 and UCB with c = 1"""
+    """other bandits and seeds; epsilon = 0.01, UCB with c = 1, and UCB with c = 3 step by step"""
     _check_against_library(run_testbed, 62, 100, "epsilon-greedy", 0.01, 400, 4,
                            "epsilon = 0.01, 100 bandits, 400 steps")
     _check_against_library(run_testbed, 63, 100, "ucb", 1.0, 400, 5,
                            "UCB with c = 1, 100 bandits, 400 steps")
+    _replay(run_testbed, "ucb", 3.0, 66, 12, 40, "hidden: UCB with c = 3 on 2-armed bandits, "
+            "each step's choice against Q, N and t = 1, 2, ...")
