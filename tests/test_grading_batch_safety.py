@@ -19,11 +19,12 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
 from rlcourse.errors import UsageError
 from rlcourse.grading import analysis, batch, exercises, runner
 from rlcourse.grading import report as reporting
+
+from tests.test_grading_batch import write  # a notebook of exercise 00 from cell sources
 
 ROOT = Path(__file__).resolve().parents[1]
 GRADER_FAILURE = "the grader could not grade this notebook: "
@@ -48,18 +49,6 @@ def deadline():
     signal.signal(signal.SIGALRM, previous)
 
 
-def write(path, *sources, answer=None):
-    cells = [new_code_cell(s) for s in sources]
-    if answer is not None:
-        cell = new_markdown_cell(f"**Your answer (00.why):** {answer}")
-        cell.metadata["rlcourse"] = {"answer": "00.why"}
-        cells.append(cell)
-    notebook = new_notebook(cells=cells)
-    notebook.metadata["rlcourse"] = {"exercise": "00_start_here"}
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    nbformat.write(notebook, path)
-    return path
 
 
 def fake_report(path, **fields):
