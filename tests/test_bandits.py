@@ -349,4 +349,5 @@ def test_checks_catch_greedy_posterior_means_instead_of_sampling():
 
     failed = _failed("01.thompson_step", greedy_means)
     assert "samples_instead_of_taking_the_mean" in failed
-    assert "greedy, not Thompson sampling" in failed["samples_instead_of_taking_the_mean"]
+    assert "largest mean alpha / (alpha + beta), which is greedy" in failed[
+        "samples_instead_of_taking_the_mean"]

@@ -111,6 +111,10 @@ def test_export_chooses_among_the_snapshots_on_held_out_seeds(her_run, tmp_path)
     assert record["refined_seeds"] == [50, 53] and record["export_command"] == "test"
     assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
     assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
+    from rlcourse.train._runs import git_commit
+    (command,) = record["commands"]          # the code each training command ran from
+    assert command["commit"] == git_commit()[0] and "uncommitted_changes" in command
+    assert command["machine"]
 
 
 def test_export_with_max_snapshots_chooses_among_that_many_snapshots(her_run, tmp_path):

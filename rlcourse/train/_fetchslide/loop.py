@@ -29,6 +29,7 @@ from rlcourse.train._fetchslide.results import (ELITE_EVAL_FIELDS, EVAL_CSV, HER
                                                 write_rows)
 from rlcourse.train._fetchslide.runfolder import (CHECKPOINT, KEPT, KIND, SNAPSHOTS,
                                                   policy_state, restore)
+from rlcourse.train._runs import cpu_kernels, git_commit
 
 EVAL_SEED_START = 1_000_000     # evaluation seeds, far from the benchmark's usual 0 .. 99
 COLLECTOR_DIED = "the collecting process died"
@@ -122,9 +123,12 @@ def train_loop(algorithm, args, out, stop, removed=()):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
     max_minutes = settings.get("max_minutes")
+    commit, changed = git_commit()
     run["commands"].append({"argv": opts.command_line(args), "started_steps": run["steps"],
                             "forget_on_resume": bool(getattr(args, "forget_on_resume", False)),
-                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                            "commit": commit, "uncommitted_changes": changed,
+                            "machine": cpu_kernels()})
     out.mkdir(parents=True, exist_ok=True)
     if args.resume:
         print(f"resuming {out} at {algorithm.position()} ({run['steps']} steps, "
