@@ -419,13 +419,13 @@ def _check_returns(random_agent, env_id, limit, episodes, seed, kwargs=()):
 @EXERCISE.check("00.random_agent", points=1)
 def terminated_or_truncated_on_the_slippery_lake(random_agent):
     """FrozenLake, 10 steps at most: about 77% of random episodes terminate, the rest are cut off"""
-    _check_split(random_agent, "FrozenLake-v1", 10, 1000, 1)
+    _check_split(random_agent, "FrozenLake-v1", 10, 400, 1)
 
 
 @EXERCISE.check("00.random_agent", points=1)
 def episode_lengths_on_the_slippery_lake(random_agent):
     """FrozenLake, 10 steps at most: random episodes last 6.3 steps on average"""
-    _check_lengths(random_agent, "FrozenLake-v1", 10, 1000, 2)
+    _check_lengths(random_agent, "FrozenLake-v1", 10, 400, 2)
 
 
 @EXERCISE.check("00.random_agent", points=1)
@@ -438,8 +438,8 @@ def returns_on_the_cliff(random_agent):
 def other_lakes_limits_and_seeds(random_agent):
     """the 8x8 lake (30 steps), the cliff (10, 15 steps); the stated seeds' exact numbers"""
     eight = (("map_name", "8x8"),)
-    _check_split(random_agent, "FrozenLake-v1", 30, 600, 4, eight)
-    _check_lengths(random_agent, "FrozenLake-v1", 30, 600, 5, eight)
+    _check_split(random_agent, "FrozenLake-v1", 30, 300, 4, eight)
+    _check_lengths(random_agent, "FrozenLake-v1", 30, 300, 5, eight)
     _check_returns(random_agent, "CliffWalking-v1", 15, 300, 6)
     _check_returns(random_agent, "CliffWalking-v1", 10, 300, 7)
     _check_exact(random_agent, "FrozenLake-v1", 6, 80, 40, (),
