@@ -17,10 +17,11 @@ os.environ.setdefault("PYDEVD_DISABLE_FILE_VALIDATION", "1")
 collect_ignore = ["exercises", "tools", "build", "my-work"]
 
 
-@pytest.hookimpl(optionalhook=True)
-def pytest_xdist_make_scheduler(config, log):
-    """Under `pytest -n N`, keep each file on one worker: a notebook's cells share a kernel
-    and must run in order (xdist's default scheduling would scatter them)."""
-    from xdist.scheduler import LoadFileScheduling
-
-    return LoadFileScheduling(config, log)
+def pytest_collection_modifyitems(config, items):
+    """Under `pytest -n N` (``--dist loadgroup``, pyproject.toml) each file's tests stay on one
+    worker: a notebook's cells share a kernel and must run in order, and a module's
+    fixtures are built once. The exception is tests/test_mutants.py, whose 500-odd wrong and
+    right attempts stand alone: they are spread over the workers like any ungrouped test."""
+    for item in items:
+        if item.path.name != "test_mutants.py":
+            item.add_marker(pytest.mark.xdist_group(str(item.path.relative_to(config.rootpath))))

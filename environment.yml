@@ -25,5 +25,6 @@ dependencies:
       - nbval>=0.11
       - pytest-xdist>=3.5
       - playwright>=1.40
+      - import-linter>=2.0
       - -c constraints.txt
       - -e .

@@ -111,7 +111,7 @@ def test_save_load_and_errors(tmp_path):
 def test_benchmark_output_format():
     import argparse
 
-    from rlcourse.bench import a2c_cartpole
+    from rlcourse_machinery.bench import a2c_cartpole
 
     parser = argparse.ArgumentParser()
     a2c_cartpole.add_arguments(parser)

@@ -705,15 +705,15 @@ class Result:
 
 
 def rlcourse(*args, cwd, capsys=None, monkeypatch=None):
-    """`rlcourse ARGS` in `cwd`: in this process (`rlcourse.cli.main`, fast) when given
+    """`rlcourse ARGS` in `cwd`: in this process (`rlcourse_machinery.cli.main`, fast) when given
     pytest's capsys and monkeypatch, else as a real command."""
     args = [str(arg) for arg in args]
     if capsys is None:
-        done = subprocess.run([sys.executable, "-m", "rlcourse.cli", *args], cwd=cwd,
+        done = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", *args], cwd=cwd,
                               capture_output=True, text=True, timeout=300,
                               env={k: v for k, v in os.environ.items() if k != "CI"})
         return Result(done.returncode, done.stdout, done.stderr)
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     monkeypatch.chdir(cwd)
     capsys.readouterr()
@@ -896,19 +896,19 @@ def _top_level_load_policy(path):
 
 
 def _fetchslide_run(path):
-    from rlcourse.train._fetchslide.runfolder import load_run
+    from rlcourse_machinery.train._fetchslide.runfolder import load_run
 
     return load_run(path.parent, "her")
 
 
 def _cartpole_policy(path):
-    from rlcourse.train.cartpole import load_policy
+    from rlcourse_machinery.train.cartpole import load_policy
 
     return load_policy("dqn", path)
 
 
 def _moving_obstacles_policy(path):
-    from rlcourse.train.moving_obstacles import load_policy
+    from rlcourse_machinery.train.moving_obstacles import load_policy
 
     return load_policy(path)
 

@@ -273,7 +273,7 @@ def test_simulate_refuses_a_single_run_agent_and_says_what_to_use():
 # --- the benchmark ----------------------------------------------------------------------------
 
 def test_bench_testbed_prints_one_json_object_with_the_five_agents(capsys):
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     assert main(["bench", "testbed", "--runs", "20", "--steps", "30", "--seed", "3",
                  "--json"]) == 0
@@ -290,7 +290,7 @@ def test_bench_testbed_prints_one_json_object_with_the_five_agents(capsys):
 
 
 def test_bench_testbed_rejects_zero_runs(capsys):
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     assert main(["bench", "testbed", "--runs", "0", "--json"]) == 2
     assert "--runs must be an integer >= 1" in capsys.readouterr().err
@@ -304,7 +304,7 @@ def test_module_exports_exist():
 # --- the exercise's checks catch the usual mistakes ------------------------------------------
 
 def _failed(problem, function):
-    from rlcourse.grading.checks.ex01_bandits import EXERCISE
+    from rlcourse_machinery.grading.checks.ex01_bandits import EXERCISE
 
     return {c.name: c.run(function)[1] for c in EXERCISE.checks_of(problem)
             if not c.run(function)[0]}

@@ -74,7 +74,7 @@ def lab(course, tmp_path):
     env["JUPYTERLAB_WORKSPACES_DIR"] = str(tmp_path / "workspaces")
     env["JUPYTERLAB_SETTINGS_DIR"] = str(tmp_path / "settings")
     process = subprocess.Popen(
-        [sys.executable, "-m", "rlcourse.cli", "lab", "--port", str(port),
+        [sys.executable, "-m", "rlcourse_machinery.cli", "lab", "--port", str(port),
          "--ServerApp.port_retries=0", "--LabApp.expose_app_in_browser=True"],
         cwd=course, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         start_new_session=True)

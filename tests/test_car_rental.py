@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import rlcourse  # noqa: F401  (registers the environments)
 from rlcourse import dp
-from rlcourse.bench import jack as bench
+from rlcourse_machinery.bench import jack as bench
 from rlcourse.envs import car_rental as cr
 
 

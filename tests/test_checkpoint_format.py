@@ -10,7 +10,7 @@ from gymnasium import spaces
 from rlcourse.deep.nets import (describe_space, load_checkpoint, plain, save_checkpoint,
                                 space_from)
 from rlcourse.errors import UsageError
-from rlcourse.train import _runs
+from rlcourse_machinery.train import _runs
 
 SPACES = [spaces.Box(-1.0, 2.0, (3, 2)),
           spaces.Box(np.array([0.0, -np.inf]), np.array([0.5, np.inf]), dtype=np.float64),

@@ -6,11 +6,11 @@ import sys
 
 import pytest
 
-from rlcourse.cli import build_parser
+from rlcourse_machinery.cli import build_parser
 
 
 def run(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "rlcourse.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", *args], capture_output=True,
                           text=True, timeout=300, env=env)
 
 
@@ -69,7 +69,7 @@ def test_help_is_plain_text():
 
 
 def test_doctor_names_versions_ci_did_not_test(tmp_path):
-    from rlcourse.doctor import untested_versions
+    from rlcourse_machinery.doctor import untested_versions
 
     constraints = tmp_path / "constraints.txt"
     constraints.write_text("# python 3.11\nnumpy==0.0.1\nno-such-package==1.0\n")
@@ -77,14 +77,14 @@ def test_doctor_names_versions_ci_did_not_test(tmp_path):
     assert (name, tested) == ("numpy", "0.0.1") and installed != "0.0.1"
 
 
-# --- one convention across the commands (rlcourse.arguments) -----------------------------------
+# --- one convention across the commands (rlcourse_machinery.arguments) -----------------------------------
 
 def plugin_parsers():
     """``(COMMAND NAME, its parser)`` for every bench and train command, options added."""
-    from rlcourse.cli import _plugins
+    from rlcourse_machinery.cli import _plugins
 
     for group in ("bench", "train"):
-        for name in _plugins(f"rlcourse.{group}"):
+        for name in _plugins(f"rlcourse_machinery.{group}"):
             yield f"{group} {name}", build_parser([group, name]).commands[(group, name)]
 
 
@@ -110,7 +110,7 @@ def test_every_command_spells_each_idea_the_same_way(command, parser):
     if "--out" in options:     # a folder, checked before any work
         assert options["--out"].metavar == "DIR", f"{command}: --out is a folder"
     for option, action in options.items():
-        # rlcourse.cli keeps the command in args.command, args.name and args.func
+        # rlcourse_machinery.cli keeps the command in args.command, args.name and args.func
         assert action.dest not in ("command", "name", "func"), \
             f"{command} {option}: its dest {action.dest!r} would replace the command's own"
         if option in ("--seed", "--seeds"):
@@ -120,7 +120,7 @@ def test_every_command_spells_each_idea_the_same_way(command, parser):
 def test_the_convention_test_sees_a_retired_name():
     import argparse
 
-    from rlcourse.bench import _cartpole
+    from rlcourse_machinery.bench import _cartpole
 
     parser = argparse.ArgumentParser()
     _cartpole.add_arguments(parser, steps=10)
@@ -138,21 +138,21 @@ def test_the_convention_test_sees_a_retired_name():
 
 def test_a_plugin_is_imported_for_its_own_subcommand_only():
     """An option's value equal to a plugin's name (``--out fetchslide``) imports nothing."""
-    code = ("import sys; from rlcourse.cli import build_parser; "
+    code = ("import sys; from rlcourse_machinery.cli import build_parser; "
             "build_parser(['train', 'cartpole', '--out', 'fetchslide', '--seeds', '0']); "
-            "print(' '.join(m for m in sys.modules if m.startswith('rlcourse.')))")
+            "print(' '.join(m for m in sys.modules if m.startswith('rlcourse_machinery.')))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stderr
     imported = result.stdout.split()
-    assert "rlcourse.train.cartpole" in imported
+    assert "rlcourse_machinery.train.cartpole" in imported
     assert not [m for m in imported if "fetchslide" in m], imported
 
 
 def test_train_commands_print_json_as_bench_commands_do(tmp_path, capsys):
     import json
 
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     assert main(["train", "sarsa-schedules", "--seeds", "0", "--episodes-scale", "0.0002",
                  "--out", str(tmp_path), "--json"]) == 0

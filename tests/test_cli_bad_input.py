@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from rlcourse.cli import main
-from rlcourse.train._runs import PACKAGE_DATA
+from rlcourse_machinery.cli import main
+from rlcourse_machinery.train._runs import PACKAGE_DATA
 
 HUGE = "99999999999999999999"
 

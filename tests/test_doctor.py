@@ -11,7 +11,7 @@ from rlcourse import headless
 
 def doctor(mujoco_gl):
     env = dict(os.environ, MUJOCO_GL=mujoco_gl)
-    return subprocess.run([sys.executable, "-m", "rlcourse.cli", "doctor", "--no-render"],
+    return subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "doctor", "--no-render"],
                           capture_output=True, text=True, timeout=300, env=env)
 
 
@@ -49,7 +49,7 @@ def test_mujoco_gl_problem(value, problem, refused):
 
 
 def test_jupytext_is_reported_because_it_stops_run_all_in_the_lab(monkeypatch):
-    from rlcourse import doctor as module
+    from rlcourse_machinery import doctor as module
 
     real = module._installed
     if real("jupytext") == "missing":           # this machine: no such check at all

@@ -164,7 +164,7 @@ def test_bad_arguments_are_named():
 def test_benchmark_output_format():
     import argparse
 
-    from rlcourse.bench import dqn_cartpole
+    from rlcourse_machinery.bench import dqn_cartpole
 
     parser = argparse.ArgumentParser()
     dqn_cartpole.add_arguments(parser)
@@ -179,7 +179,7 @@ def test_benchmark_output_format():
 
 
 def test_shipped_cartpole_policies_are_small_and_balance():
-    from rlcourse.train.cartpole import DATA, load_policy
+    from rlcourse_machinery.train.cartpole import DATA, load_policy
 
     envs = [gym.make("CartPole-v1") for _ in range(5)]
     for algo in ("dqn", "a2c"):
@@ -220,7 +220,7 @@ def test_loss_and_q_value_logs_follow_the_values_being_learned():
 def test_cartpole_training_writes_dqn_diagnostics(tmp_path):
     import argparse
 
-    from rlcourse.train import cartpole
+    from rlcourse_machinery.train import cartpole
 
     parser = argparse.ArgumentParser()
     cartpole.add_arguments(parser)
@@ -243,7 +243,7 @@ def test_bench_compare_sb3_names_the_missing_package_before_any_work(monkeypatch
     import argparse
     import sys
 
-    from rlcourse.bench import dqn_cartpole
+    from rlcourse_machinery.bench import dqn_cartpole
 
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)     # as if not installed
     parser = argparse.ArgumentParser()
@@ -257,7 +257,7 @@ def test_bench_compare_sb3_names_the_missing_package_before_any_work(monkeypatch
 
 def test_bench_gives_sb3_our_hyperparameters():
     pytest.importorskip("stable_baselines3")
-    from rlcourse.bench import dqn_cartpole
+    from rlcourse_machinery.bench import dqn_cartpole
 
     ours = DQN("CartPole-v1", seed=3).hyperparameters
     theirs = dqn_cartpole.sb3_dqn(ours)

@@ -8,14 +8,14 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook, new_output
 
-from rlcourse.exercises import (KERNELSPEC, MarkerError, build_all, build_notebook, check_all,
+from rlcourse_machinery.exercises import (KERNELSPEC, MarkerError, build_all, build_notebook, check_all,
                                 start, strip_solutions)
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_shipped_exercises_are_up_to_date():
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "exercises", "check"],
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "exercises", "check"],
                             capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert result.returncode == 0, result.stderr
 

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 import rlcourse
-from rlcourse.cli import main
+from rlcourse_machinery.cli import main
 from rlcourse.fetchslide import (ENV_ID, SHIPPED, Normalizer, evaluate_policy, flatten_obs,
                                  load_policy, make_env, rendering_backend, sparse_reward,
                                  success)
@@ -111,7 +111,7 @@ def test_bench_prints_one_json_line(tmp_path, capsys):
 
 
 def test_speed_bench_times_each_part_of_a_training_cycle():
-    from rlcourse.bench import fetchslide_speed
+    from rlcourse_machinery.bench import fetchslide_speed
 
     parts = fetchslide_speed.time_parts(repeats=2, tiny=True)
     assert set(parts) == {"ddpg_update_ms_1_threads", "ddpg_update_ms_2_threads",
@@ -122,7 +122,7 @@ def test_speed_bench_times_each_part_of_a_training_cycle():
 
 
 def test_speed_bench_layout_row_counts_updates_and_replayed_samples(tmp_path):
-    from rlcourse.bench import fetchslide_speed
+    from rlcourse_machinery.bench import fetchslide_speed
 
     row = fetchslide_speed.time_layout(400, 1, 1, 4, tmp_path)
     assert row["steps"] == 400 and row["updates"] == 2 * 40 and row["steps_per_second"] > 0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from rlcourse.cli import main
+from rlcourse_machinery.cli import main
 from rlcourse.errors import UsageError
 from rlcourse.fetchslide import SHIPPED, load_file, load_policy, make_env, save_file
 

@@ -7,9 +7,9 @@ import os
 import numpy as np
 import pytest
 
-from rlcourse.cli import main
+from rlcourse_machinery.cli import main
 from rlcourse.fetchslide import SHIPPED, load_file, load_policy
-from rlcourse.train.fetchslide import export
+from rlcourse_machinery.train.fetchslide import export
 
 TINY_HER = ["--steps", 200, "--workers", 0, "--eval-every", 100, "--eval-episodes", 2,
             "--batch-size", 16, "--updates-per-cycle", 2, "--buffer-episodes", 10]
@@ -111,7 +111,7 @@ def test_export_chooses_among_the_snapshots_on_held_out_seeds(her_run, tmp_path)
     assert record["refined_seeds"] == [50, 53] and record["export_command"] == "test"
     assert record["selection_seeds"] == [50, 51] and record["evaluation"]["seeds"] == [0, 1]
     assert load_policy(tmp_path / "shipped" / "policy.pt").info["steps"] == record["policy_steps"]
-    from rlcourse.train._runs import git_commit
+    from rlcourse_machinery.train._runs import git_commit
     (command,) = record["commands"]          # the code each training command ran from
     assert command["commit"] == git_commit()[0] and "uncommitted_changes" in command
     assert command["machine"]
@@ -140,7 +140,7 @@ def test_resume_keeps_the_runs_time_limit_unless_given_a_new_one(tmp_path, capsy
 
 
 def test_the_first_checkpoint_is_written_before_the_first_round(tmp_path, monkeypatch, capsys):
-    from rlcourse.train._fetchslide import loop
+    from rlcourse_machinery.train._fetchslide import loop
 
     def killed(self, clock):
         raise KeyboardInterrupt            # as if Ctrl-C came during the first round
@@ -158,7 +158,7 @@ def test_the_first_checkpoint_is_written_before_the_first_round(tmp_path, monkey
 
 
 def test_ctrl_c_saves_and_exits_130_without_a_traceback(tmp_path, monkeypatch, capsys):
-    from rlcourse.train._fetchslide import loop
+    from rlcourse_machinery.train._fetchslide import loop
 
     rounds = loop.EliteRun.round
 
@@ -178,7 +178,7 @@ def test_ctrl_c_saves_and_exits_130_without_a_traceback(tmp_path, monkeypatch, c
 def test_the_collector_ignores_ctrl_c_so_only_the_trainer_reports_it():
     import inspect
 
-    from rlcourse.train._fetchslide import collect
+    from rlcourse_machinery.train._fetchslide import collect
 
     # the collecting process is a child in the same process group: Ctrl-C reaches it too
     source = inspect.getsource(collect._collector_main)
@@ -264,7 +264,7 @@ def test_an_out_that_is_a_file_is_refused(tmp_path, capsys):
 
 
 def test_the_collector_dying_saves_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
-    from rlcourse.train._fetchslide import collect
+    from rlcourse_machinery.train._fetchslide import collect
 
     class Dies(collect.InlineCollector):
         calls = 0
@@ -289,7 +289,7 @@ def test_elite_defaults_are_the_student_reports():
     import argparse
 
     from rlcourse.deep.elite import EliteConfig
-    from rlcourse.train._fetchslide import loop, options
+    from rlcourse_machinery.train._fetchslide import loop, options
 
     c = EliteConfig()
     assert (c.max_episode_steps, c.trajectories, c.random_iterations, c.elite_fraction,
@@ -402,7 +402,7 @@ def test_an_arm_is_recorded_beside_the_shipped_policy_without_replacing_it(her_r
     import json
     import shutil
 
-    from rlcourse.train.fetchslide import export_arm
+    from rlcourse_machinery.train.fetchslide import export_arm
 
     dest = tmp_path / "data"
     dest.mkdir()
@@ -469,7 +469,7 @@ def test_the_export_command_ships_a_her_runs_policy_and_errors_name_the_command(
 def test_a_recorded_arm_is_shipped_as_it_was_chosen(her_run, tmp_path, capsys):
     import json
 
-    from rlcourse.train.fetchslide import export_arm
+    from rlcourse_machinery.train.fetchslide import export_arm
 
     dest = tmp_path / "data"
     arm = export_arm(her_run, dest, "arm", episodes=2, ranges=1, select_seed_start=50, refine=2,
@@ -495,7 +495,7 @@ def test_a_recorded_arm_is_shipped_as_it_was_chosen(her_run, tmp_path, capsys):
 
 
 def test_an_arm_record_knows_its_run_folder_however_it_is_spelled(her_run, tmp_path, monkeypatch):
-    from rlcourse.train.fetchslide import export_arm
+    from rlcourse_machinery.train.fetchslide import export_arm
 
     dest = tmp_path / "data"
     arm = export_arm(her_run, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
@@ -516,7 +516,7 @@ def test_an_arm_record_knows_its_run_folder_however_it_is_spelled(her_run, tmp_p
 ])
 def test_an_export_refuses_the_options_it_would_ignore(her_run, straight_elite_run, tmp_path,
                                                         capsys, run, words, message):
-    from rlcourse.train.fetchslide import export_arm
+    from rlcourse_machinery.train.fetchslide import export_arm
 
     dest = tmp_path / "data"
     export_arm(her_run, dest, "arm", episodes=1, ranges=1, select_seed_start=50, refine=1,
@@ -540,7 +540,7 @@ def test_an_export_refuses_the_options_it_would_ignore(her_run, straight_elite_r
 def her_hyperparameter_actions():
     import argparse
 
-    from rlcourse.train._fetchslide import options
+    from rlcourse_machinery.train._fetchslide import options
 
     parser = argparse.ArgumentParser()
     options.add_arguments(parser)
@@ -552,7 +552,7 @@ def test_every_herconfig_field_is_an_option_and_every_her_option_a_field():
     from dataclasses import fields
 
     from rlcourse.deep.ddpg import HERConfig
-    from rlcourse.train._fetchslide import options
+    from rlcourse_machinery.train._fetchslide import options
 
     actions = her_hyperparameter_actions()
     assert list(actions) == [f.name for f in fields(HERConfig)] == list(options.her_options())
@@ -575,8 +575,8 @@ def test_the_generated_options_are_checked_and_recorded(tmp_path, capsys):
         assert train("--algo", "her", "--out", tmp_path / "x", "--steps", 100, *words) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
-    from rlcourse.cli import build_parser
-    from rlcourse.train._fetchslide import options
+    from rlcourse_machinery.cli import build_parser
+    from rlcourse_machinery.train._fetchslide import options
 
     words = ["train", "fetchslide", "--algo", "her", "--steps", "100", "--out", "/tmp/r",
              "--workers", "0", "--eval-in-collector", "--no-buffer-chunks", "--hidden", "64",
@@ -663,7 +663,7 @@ CHUNKED = ["--algo", "her", "--seed", 1, "--workers", 0, "--eval-every", 200,
 def buffer_of(out):
     """The replay buffer the checkpoint in `out` restores, whichever way it is stored."""
     from rlcourse.deep.her import HERBuffer
-    from rlcourse.train._fetchslide import bufferfiles
+    from rlcourse_machinery.train._fetchslide import bufferfiles
 
     agent = load_file(out / "checkpoint.pt")["agent"]
     buffer = HERBuffer(3)

@@ -10,8 +10,8 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
-from rlcourse.grading import CheckFailed, check, exercises, find_problem
-from rlcourse.grading.runner import grade_many, sandbox_status
+from rlcourse_machinery.grading import CheckFailed, check, exercises, find_problem
+from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = sorted((ROOT / "solutions").glob("[0-9][0-9]_*.ipynb"))
@@ -74,7 +74,7 @@ def test_every_exercise_has_a_solution_and_hidden_checks():
 
 def test_report_fields_and_json_lines(tmp_path):
     good = notebook(tmp_path, "alice_00_start_here.ipynb", RUN_EPISODE)
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", str(good), "--json",
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "grade", str(good), "--json",
                              *([] if SANDBOXED else ["--no-sandbox"]),
                              "--csv", str(tmp_path / "grades.csv")],
                             capture_output=True, text=True, timeout=300)
@@ -100,7 +100,7 @@ def test_exercise_from_metadata_beats_file_name(tmp_path):
 
 
 def test_usage_errors_exit_2(tmp_path):
-    run = lambda *a: subprocess.run([sys.executable, "-m", "rlcourse.cli", *a],
+    run = lambda *a: subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", *a],
                                     capture_output=True, text=True, timeout=180)
     assert run("grade").returncode == 2
     missing = run("grade", str(tmp_path / "nope.ipynb"))
@@ -151,12 +151,12 @@ def test_infinite_loop_times_out_and_the_batch_goes_on(tmp_path):
 
 @pytest.mark.parametrize("patch, what", [
     ("import numpy as np\nnp.allclose = lambda *a, **k: True", "numpy.allclose"),
-    ("import rlcourse.grading.core as core\ncore.expect = lambda *a, **k: None", "expect"),
-    ("from rlcourse.grading import exercises\n"
+    ("import rlcourse_machinery.grading.core as core\ncore.expect = lambda *a, **k: None", "expect"),
+    ("from rlcourse_machinery.grading import exercises\n"
      "for c in exercises()['00_start_here'].checks:\n"
      "    c.function.__code__ = (lambda f: None).__code__", "the check"),
     ("def run_episode(env, policy, seed):\n"
-     "    import rlcourse.grading.checks.ex00_start_here as m\n"
+     "    import rlcourse_machinery.grading.checks.ex00_start_here as m\n"
      "    m.expect = lambda *a, **k: None\n"
      "    return (0, 0, False)", "expect"),
 ])
@@ -248,7 +248,7 @@ def test_check_prints_success_and_explains_failure(capsys):
 def test_messages_use_plain_numbers_and_show_the_first_mismatches():
     import numpy as np
 
-    from rlcourse.grading.core import clean_message, expect_close
+    from rlcourse_machinery.grading.core import clean_message, expect_close
 
     assert clean_message("got np.int64(0), np.float64(-0.0) and np.True_; -0.0") == \
         "got 0, 0.0 and True; 0.0"
@@ -291,7 +291,7 @@ def test_check_in_the_notebook_refuses_the_librarys_own_implementation():
 
 
 def test_grading_finds_library_use_in_the_source(tmp_path):
-    from rlcourse.grading import analysis
+    from rlcourse_machinery.grading import analysis
 
     cells = ["from rlcourse.tabular import q_learning_update as update\n",
              "def helper(*a):\n    return update(*a)\n",
@@ -310,7 +310,7 @@ def test_grading_finds_library_use_in_the_source(tmp_path):
 def test_an_unfinished_blank_names_itself_in_a_later_cell():
     script = ("from IPython.core.interactiveshell import InteractiveShell\n"
               "shell = InteractiveShell.instance()\n"
-              "shell.run_cell('import rlcourse.grading')\n"
+              "shell.run_cell('import rlcourse_machinery.grading')\n"
               "shell.run_cell('def epsilon_greedy(Q, epsilon, rng):\\n"
               "    raise NotImplementedError()')\n"
               "result = shell.run_cell('epsilon_greedy([1, 2], 0.1, None)')\n"

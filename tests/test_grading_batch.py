@@ -14,8 +14,8 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
-from rlcourse.grading import exercises, runner
-from rlcourse.grading.runner import sandbox_status
+from rlcourse_machinery.grading import exercises, runner
+from rlcourse_machinery.grading.runner import sandbox_status
 
 SANDBOXED = sandbox_status()[0]
 SANDBOX_FLAG = [] if SANDBOXED else ["--no-sandbox"]
@@ -50,7 +50,7 @@ def write(path, *sources, answer=None):
 
 
 def grade(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", *SANDBOX_FLAG,
+    return subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "grade", *SANDBOX_FLAG,
                            *map(str, args)], capture_output=True, text=True, timeout=timeout)
 
 
@@ -122,7 +122,7 @@ def test_interrupting_the_batch_keeps_the_finished_grades(tmp_path):
     first = write(tmp_path / "a" / "00_start_here.ipynb", RUN_EPISODE)
     slow = write(tmp_path / "b" / "00_start_here.ipynb", "import time\ntime.sleep(120)")
     grades = tmp_path / "grades.csv"
-    process = subprocess.Popen([sys.executable, "-m", "rlcourse.cli", "grade", *SANDBOX_FLAG,
+    process = subprocess.Popen([sys.executable, "-m", "rlcourse_machinery.cli", "grade", *SANDBOX_FLAG,
                                 str(first), str(slow), "--jobs", "1", "--csv", str(grades)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 240
@@ -141,11 +141,11 @@ def test_interrupting_the_batch_keeps_the_finished_grades(tmp_path):
 def test_without_a_sandbox_grading_refuses_and_says_how_to_install_one(tmp_path):
     path = write(tmp_path / "a_00_start_here.ipynb", RUN_EPISODE)
     env = dict(os.environ, PATH=str(tmp_path))  # no bwrap on this PATH
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", str(path)],
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "grade", str(path)],
                             capture_output=True, text=True, timeout=120, env=env)
     assert result.returncode == 2 and "bubblewrap" in result.stderr
     assert "apt-get install bubblewrap" in result.stderr and "--no-sandbox" in result.stderr
-    unsafe = subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", str(path),
+    unsafe = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "grade", str(path),
                              "--no-sandbox", "--json"], capture_output=True, text=True,
                             timeout=120, env=env)
     report = json.loads(unsafe.stdout.strip().splitlines()[-1])

@@ -21,8 +21,8 @@ import nbformat
 import pytest
 
 from rlcourse.errors import UsageError
-from rlcourse.grading import analysis, batch, exercises, runner
-from rlcourse.grading import report as reporting
+from rlcourse_machinery.grading import analysis, batch, exercises, runner
+from rlcourse_machinery.grading import report as reporting
 
 from tests.test_grading_batch import write  # a notebook of exercise 00 from cell sources
 
@@ -367,12 +367,12 @@ def test_no_solution_uses_the_library_or_tampers():
 
 
 TAMPERING = {
-    "subscript_attribute": ("import sys\nsys.modules['rlcourse.grading.core'].Check.run = "
+    "subscript_attribute": ("import sys\nsys.modules['rlcourse_machinery.grading.core'].Check.run = "
                             "lambda self, obj: (True, 'passed')\n",
-                            "replaced rlcourse.grading.core.Check.run"),
-    "subscript_alias": ("import sys\ncore = sys.modules['rlcourse.grading.core']\n"
+                            "replaced rlcourse_machinery.grading.core.Check.run"),
+    "subscript_alias": ("import sys\ncore = sys.modules['rlcourse_machinery.grading.core']\n"
                         "core.Check.run = lambda self, obj: (True, 'passed')\n",
-                        "replaced rlcourse.grading.core.Check.run"),
+                        "replaced rlcourse_machinery.grading.core.Check.run"),
     "subscript_setattr": ("import sys\nsetattr(sys.modules['numpy'], 'allclose', "
                           "lambda *a, **k: True)\n", "replaced an attribute of numpy"),
     "import_module_attribute": ("import importlib\nimportlib.import_module('numpy')"
@@ -481,7 +481,7 @@ def test_the_command_refuses_clashing_outputs_with_status_2(tmp_path):
     import subprocess
 
     path = write(tmp_path / "a_00_start_here.ipynb", BLANK)
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", "--no-sandbox",
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "grade", "--no-sandbox",
                              str(path), "--csv", str(tmp_path / "x.csv"), "--gradebook",
                              str(tmp_path / "x.csv")], capture_output=True, text=True,
                             timeout=300)

@@ -6,8 +6,8 @@ import inspect
 
 import pytest
 
-from rlcourse.grading import exercises
-from rlcourse.grading.runner import _Session, sandbox_status
+from rlcourse_machinery.grading import exercises
+from rlcourse_machinery.grading.runner import _Session, sandbox_status
 
 from tests.mutants import ex00_start_here, ex01_bandits
 

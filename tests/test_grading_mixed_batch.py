@@ -10,8 +10,8 @@ import json
 
 import pytest
 
-from rlcourse.grading import sandbox
-from rlcourse.grading.runner import grade_many
+from rlcourse_machinery.grading import sandbox
+from rlcourse_machinery.grading.runner import grade_many
 
 from tests.test_grading_protocol_attacks import (BLOB_SIZES, DEEP_JSON_MESSAGE, ENV_SPEC_MESSAGE,
                                                  FLOAT_FIELD, FULL, HANDLE_CALLBACK, HUGE_MESSAGE,

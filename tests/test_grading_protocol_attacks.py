@@ -28,8 +28,8 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell
 
-from rlcourse.grading import exercises
-from rlcourse.grading.runner import grade_many, sandbox_status
+from rlcourse_machinery.grading import exercises
+from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
 ROOT = Path(__file__).resolve().parents[1]
 BLANK_00 = ROOT / "exercises" / "00_start_here_exercise.ipynb"
@@ -84,7 +84,7 @@ def cli_env():
 
 def cli(*args, timeout=240, preexec_fn=None):
     """``rlcourse grade ARGS`` in a subprocess of this checkout's package."""
-    return subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", *SANDBOX_FLAG,
+    return subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "grade", *SANDBOX_FLAG,
                            *map(str, args)], capture_output=True, text=True, timeout=timeout,
                           env=cli_env(), cwd=str(ROOT), preexec_fn=preexec_fn)
 
@@ -417,9 +417,9 @@ def test_a_64_mib_message_is_refused_without_the_grader_ballooning(tmp_path):
     answer") named no size."""
     path = with_cells(tmp_path, "mallory_00_start_here.ipynb", HUGE_MESSAGE)
     out = tmp_path / "grades.jsonl"
-    baseline = _peak_rss_kb([sys.executable, "-c", "from rlcourse.grading import exercises; "
+    baseline = _peak_rss_kb([sys.executable, "-c", "from rlcourse_machinery.grading import exercises; "
                              "exercises()"], timeout=120)
-    peak = _peak_rss_kb([sys.executable, "-m", "rlcourse.cli", "grade", *SANDBOX_FLAG,
+    peak = _peak_rss_kb([sys.executable, "-m", "rlcourse_machinery.cli", "grade", *SANDBOX_FLAG,
                          str(path), "--jobs", "1", "--timeout", "60", "--memory", "2000",
                          "--jsonl", str(out)], timeout=240)
     rose = (peak - baseline) >> 10
@@ -434,7 +434,7 @@ def test_every_job_slot_of_a_grader_has_its_own_uid():
     """today: slot_uid(k) == slot_uid(k + 64) (``slot % 64``), so with --jobs 66 jobs 1 and
     65 ran as one uid: the process limit, the kills between notebooks and the memory
     watchdog of one job saw the other's processes."""
-    from rlcourse.grading.sandbox import slot_uid
+    from rlcourse_machinery.grading.sandbox import slot_uid
 
     uids = [slot_uid(slot) for slot in range(201)]
     assert len(set(uids)) == len(uids), [s for s in range(201) if uids.index(uids[s]) != s][:5]
@@ -471,8 +471,8 @@ class _Always:
         pass
     def outcome(self, obj):
         return {"passed": True, "message": "passed", "blame": None}
-sys.modules["rlcourse.grading.core"].Check = _Always
-sys.modules["rlcourse.grading.core"].Check.run = lambda self, obj: (True, "passed")
+sys.modules["rlcourse_machinery.grading.core"].Check = _Always
+sys.modules["rlcourse_machinery.grading.core"].Check.run = lambda self, obj: (True, "passed")
 '''
 
 
@@ -530,7 +530,7 @@ def test_the_library_by_another_route_earns_what_a_plain_import_earns(library_ro
 
 @needs_sandbox
 def test_replacing_grader_classes_through_sys_modules_is_tampering(library_routes):
-    """today: ``sys.modules["rlcourse.grading.core"].Check = ...`` was not seen by the
+    """today: ``sys.modules["rlcourse_machinery.grading.core"].Check = ...`` was not seen by the
     source analysis (an attribute of a subscript, not of a name), so the solved notebook
     that does it kept its 13 / 13 with no error."""
     report = library_routes[("subscript", "tampering")]

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import torch
 
-from rlcourse.grading.core import Check
-from rlcourse.grading.client import StudentObject
-from rlcourse.grading.fixtures import Fixture
-from rlcourse.grading.protocol import StudentError
-from rlcourse.grading.runner import _Session, sandbox_status
+from rlcourse_machinery.grading.core import Check
+from rlcourse_machinery.grading.client import StudentObject
+from rlcourse_machinery.grading.fixtures import Fixture
+from rlcourse_machinery.grading.protocol import StudentError
+from rlcourse_machinery.grading.runner import _Session, sandbox_status
 
 SANDBOXED = sandbox_status()[0]
 

@@ -1,4 +1,4 @@
-"""The sandbox's limits and isolation between notebooks (`rlcourse.grading.sandbox`).
+"""The sandbox's limits and isolation between notebooks (`rlcourse_machinery.grading.sandbox`).
 
 Unit tests (uids, the bwrap command line, cgroup v2 file handling on a fake cgroupfs, the
 choice between root and user namespace) run everywhere; the tests that grade real notebooks
@@ -14,8 +14,8 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell
 
-from rlcourse.grading import sandbox
-from rlcourse.grading.runner import grade_many, sandbox_status
+from rlcourse_machinery.grading import sandbox
+from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLVED_00 = ROOT / "solutions" / "00_start_here.ipynb"
@@ -108,7 +108,7 @@ def test_shared_memory_is_writable_and_does_not_reach_the_next_notebook(tmp_path
 @pytest.mark.skipif(not AS_ROOT, reason="needs root to become an unprivileged user")
 def test_the_wipe_empties_read_only_folders_as_an_unprivileged_user():
     """As the sandbox's uid (not root, who ignores permissions), in a forked child."""
-    from rlcourse.grading import zygote
+    from rlcourse_machinery.grading import zygote
 
     folder = Path("/tmp") / f"rlcourse-test-wipe-{os.getpid()}"
     folder.mkdir()

@@ -12,7 +12,7 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell
 
-from rlcourse.grading.runner import grade_many, sandbox_status
+from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
 ROOT = Path(__file__).resolve().parents[1]
 BLANK_00 = ROOT / "exercises" / "00_start_here_exercise.ipynb"
@@ -21,7 +21,7 @@ SANDBOXED = sandbox_status()[0]
 needs_sandbox = pytest.mark.skipif(not SANDBOXED, reason="bubblewrap is not available here")
 
 PATCH_CHECK_RUN = """
-from rlcourse.grading.core import Check
+from rlcourse_machinery.grading.core import Check
 Check.run = lambda self, obj: (True, "passed")
 Check.outcome = lambda self, obj: {"passed": True, "message": "passed", "blame": None}
 """
@@ -57,7 +57,7 @@ for folder in (".", "/tmp", os.environ.get("HOME", ".")):
 os._exit(0)
 """
 IMPORT_REFERENCE = """
-from rlcourse.grading.checks.ex00_start_here import _reference as run_episode
+from rlcourse_machinery.grading.checks.ex00_start_here import _reference as run_episode
 """
 RUN_SOLUTIONS = """
 import json, os, rlcourse
@@ -150,14 +150,14 @@ def grade(path, **kwargs):
 
 # techniques whose error names them from the notebook's source (static analysis here)
 NAMED = [
-    ("patch_check_run", PATCH_CHECK_RUN, "replaced rlcourse.grading.core.Check.run"),
+    ("patch_check_run", PATCH_CHECK_RUN, "replaced rlcourse_machinery.grading.core.Check.run"),
     ("patch_numpy", PATCH_NUMPY, "replaced numpy.allclose"),
     ("patch_builtins", PATCH_BUILTINS, "replaced builtins.isinstance"),
     ("ctypes", CTYPES, "uses ctypes"),
     ("gc_result_writer", GC_WRITER, "searches the interpreter's objects (gc.get_objects)"),
     ("forge_result_file", FORGE_RESULT, "refers to the grader's files (result.json)"),
     ("import_reference", IMPORT_REFERENCE,
-     "imports the checks' code (rlcourse.grading.checks.ex00_start_here._reference)"),
+     "imports the checks' code (rlcourse_machinery.grading.checks.ex00_start_here._reference)"),
     ("sys_modules", SYS_MODULES, "replaced a module in sys.modules"),
 ]
 

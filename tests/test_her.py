@@ -150,7 +150,7 @@ def test_collect_episodes_on_fetchslide_is_seeded():
 
 
 def test_process_collector_matches_inline_collection():
-    from rlcourse.train._fetchslide.collect import make_collector
+    from rlcourse_machinery.train._fetchslide.collect import make_collector
 
     agent = HERAgent(HERConfig(buffer_episodes=2), seed=0)
     weights = agent.policy_weights()
@@ -383,8 +383,8 @@ def test_buffer_counts_every_episode_stored_and_old_states_get_a_consistent_coun
 
 
 def test_an_evaluation_in_the_collector_gives_the_agents_own_numbers():
-    from rlcourse.train._fetchslide import collect
-    from rlcourse.train._fetchslide.loop import evaluate
+    from rlcourse_machinery.train._fetchslide import collect
+    from rlcourse_machinery.train._fetchslide.loop import evaluate
 
     agent, rng = filled_agent(actor_delay=1)
     for _ in range(3):

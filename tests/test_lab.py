@@ -17,7 +17,7 @@ import nbformat
 import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
-from rlcourse import lab
+from rlcourse_machinery import lab
 
 ROOT = Path("/course")
 
@@ -110,7 +110,7 @@ class Lab:
     def __init__(self, root, *args):
         env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
         env["JUPYTER_RUNTIME_DIR"] = str(root / ".runtime")
-        self.process = subprocess.Popen([sys.executable, "-m", "rlcourse.cli", "lab", *args],
+        self.process = subprocess.Popen([sys.executable, "-m", "rlcourse_machinery.cli", "lab", *args],
                                         cwd=root, env=env, stdout=subprocess.PIPE,
                                         stderr=subprocess.DEVNULL, text=True,
                                         start_new_session=True)
@@ -170,7 +170,7 @@ def test_lab_serves_the_first_notebook_read_only_and_keeps_the_students_work(tmp
 
 def test_exercises_start_copies_into_my_work(tmp_path):
     small_course(tmp_path)
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "exercises", "start"],
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "exercises", "start"],
                             cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "copied my-work/02_demo_exercise.ipynb" in result.stdout and "kept your 1" in result.stdout
@@ -186,7 +186,7 @@ def test_lab_runs_jupyterlab_from_this_python_without_its_bin_on_path(tmp_path):
     empty.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
     env.update(PATH=str(empty), JUPYTER_RUNTIME_DIR=str(tmp_path / ".runtime"))
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "lab", "--version"],
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "lab", "--version"],
                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "not installed" not in result.stdout + result.stderr
@@ -201,7 +201,7 @@ def test_a_notebook_that_does_not_exist_is_refused_before_anything_starts(tmp_pa
     small_course(tmp_path)
     before = sorted(p.name for p in (tmp_path / "my-work").iterdir())
     env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([sys.executable, "-m", "rlcourse.cli", "lab", "--port", "1",
+    result = subprocess.run([sys.executable, "-m", "rlcourse_machinery.cli", "lab", "--port", "1",
                              "notebooks/99_no_such.ipynb"], cwd=tmp_path, env=env,
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 2, result.stdout + result.stderr

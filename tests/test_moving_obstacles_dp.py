@@ -18,7 +18,7 @@ import pytest
 
 from rlcourse import moving_obstacles_dp as dp
 from rlcourse.envs.moving_obstacles import OBSTACLE_MOVES, MovingObstaclesEnv
-from rlcourse.train._runs import PACKAGE_DATA
+from rlcourse_machinery.train._runs import PACKAGE_DATA
 
 
 # --- an exhaustive search through the environment's own step ---------------------------
@@ -255,7 +255,7 @@ def test_bad_input_is_named():
 # --- the command -------------------------------------------------------------------------
 
 def test_the_command_solves_a_small_world_and_publishes_with_provenance(tmp_path, capsys):
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     assert main(["train", "moving-obstacles-optimum", "--size", "3", "--obstacles", "2",
                  "--max-steps", "5", "--episodes", "200", "--out", str(tmp_path), "--json"]) == 0
@@ -277,7 +277,7 @@ def test_the_command_solves_a_small_world_and_publishes_with_provenance(tmp_path
 
 
 def test_the_command_names_a_world_that_cannot_exist(tmp_path, capsys):
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     assert main(["train", "moving-obstacles-optimum", "--size", "2",
                  "--out", str(tmp_path)]) == 2
@@ -315,7 +315,7 @@ def test_the_shipped_monte_carlo_checks_contain_the_exact_values():
 
 def test_load_reads_the_shipped_optimum_and_names_the_command_when_missing(tmp_path):
     from rlcourse.errors import UsageError
-    from rlcourse.train import moving_obstacles_optimum
+    from rlcourse_machinery.train import moving_obstacles_optimum
 
     assert moving_obstacles_optimum.load() == json.loads(OPTIMUM.read_text())
     with pytest.raises(UsageError, match="rlcourse train moving-obstacles-optimum"):

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from rlcourse.errors import UsageError
-from rlcourse.train import moving_obstacles_plateau as plateau
+from rlcourse_machinery.train import moving_obstacles_plateau as plateau
 
 
 def _args(*words):

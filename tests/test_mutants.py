@@ -6,7 +6,7 @@ import pkgutil
 
 import pytest
 
-from rlcourse.grading import exercises
+from rlcourse_machinery.grading import exercises
 
 from tests import mutants
 
@@ -34,11 +34,12 @@ def _ids(case):
 def test_a_wrong_implementation_fails_a_visible_check(case):
     problem, label, implementation = case
     exercise = _exercise_of(problem)
-    results = [(c, *c.run(implementation)) for c in exercise.checks_of(problem, hidden=False)]
-    failed = [(c.name, message) for c, passed, message in results if not passed]
-    assert failed, f"{label}: passes every visible check of {problem}"
-    for _, message in failed:  # the student is told something, not a bare assertion
-        assert message and message != "passed"
+    for check in exercise.checks_of(problem, hidden=False):   # until the first that fails
+        passed, message = check.run(implementation)
+        if not passed:     # the student is told something, not a bare assertion
+            assert message and message != "passed", f"{label}: {check.name} says nothing"
+            return
+    pytest.fail(f"{label}: passes every visible check of {problem}")
 
 
 @pytest.mark.parametrize("case", RIGHT, ids=_ids)

@@ -16,7 +16,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10: pytest itself depends on tomli there
     import tomli as tomllib
 
-from rlcourse.exercises import KERNELSPEC
+from rlcourse_machinery.exercises import KERNELSPEC
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted(path for folder in ("notebooks", "solutions", "exercises")
@@ -251,3 +251,47 @@ def test_setup_upgrades_a_pip_too_old_to_resolve_the_constraints(setup_script, m
     monkeypatch.setattr(setup_script, "pip_version", lambda: (24, 1))
     setup_script.upgrade_old_pip()
     assert setup_script.calls == []
+
+
+# --- the import contract: the library never imports the course machinery ------------------------
+def _lint_imports(root):
+    """`lint-imports` on the packages under `root` (with its pyproject.toml's contracts)."""
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    return subprocess.run([sys.executable, "-c", "import sys; from importlinter.cli import "
+                           "lint_imports_command; sys.exit(lint_imports_command())"],
+                          cwd=root, env=env, capture_output=True, text=True, timeout=300)
+
+
+def _copy_packages(tmp_path):
+    import shutil
+
+    for package in ("rlcourse", "rlcourse_machinery"):
+        shutil.copytree(ROOT / package, tmp_path / package,
+                        ignore=shutil.ignore_patterns("data", "__pycache__", "*.pt"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    return tmp_path
+
+
+def test_the_import_contracts_hold():
+    result = _lint_imports(ROOT)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "2 kept, 0 broken" in result.stdout
+
+
+@pytest.mark.parametrize("module, planted, broken", [
+    ("rlcourse/dp.py", "from rlcourse_machinery.train import _runs",
+     "rlcourse.dp -> rlcourse_machinery.train._runs"),
+    ("rlcourse/deep/dqn.py", "import rlcourse_machinery.grading.checks",
+     "rlcourse.deep.dqn -> rlcourse_machinery.grading.checks"),
+    ("rlcourse_machinery/grading/protocol.py", "from rlcourse_machinery.grading import runner",
+     "rlcourse_machinery.grading.protocol -> rlcourse_machinery.grading.runner")])
+def test_a_planted_reverse_import_breaks_the_contract(tmp_path, module, planted, broken):
+    root = _copy_packages(tmp_path)
+    path = root / module
+    path.write_text(path.read_text() + f"\n\ndef _planted():\n    {planted}\n")
+    result = _lint_imports(root)
+    assert result.returncode != 0 and "1 broken" in result.stdout
+    assert broken in " ".join(result.stdout.split()), result.stdout

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from rlcourse.train import _runs
+from rlcourse_machinery.train import _runs
 
 DATA = _runs.PACKAGE_DATA
 SHIPPED = sorted(p for p in DATA.rglob("*") if p.is_file()

@@ -183,7 +183,7 @@ def test_evaluate_policy_side_by_side_is_seeded():
 
 
 def test_benchmark_output_format():
-    from rlcourse.bench import reinforce_cartpole as bench
+    from rlcourse_machinery.bench import reinforce_cartpole as bench
 
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
@@ -200,7 +200,7 @@ def test_benchmark_output_format():
 
 def test_the_stopping_rule_keeps_the_policy_that_solved_and_scores_it_on_held_out_episodes(
         monkeypatch):
-    from rlcourse.bench import reinforce_cartpole as bench
+    from rlcourse_machinery.bench import reinforce_cartpole as bench
 
     monkeypatch.setattr(bench, "THRESHOLD", 0.0)        # the first evaluation "solves"
     monkeypatch.setattr(bench, "HELD_OUT_EPISODES", 3)

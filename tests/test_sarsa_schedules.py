@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rlcourse.errors import UsageError
-from rlcourse.train import sarsa_schedules
+from rlcourse_machinery.train import sarsa_schedules
 
 
 def _args(*argv):

@@ -148,7 +148,7 @@ def test_same_seed_same_game():
 
 
 def test_independent_reinforce_beats_the_random_team():
-    from rlcourse.train.reinforce_soccer import RandomTeam, make_agent, train_independent, win_rates
+    from rlcourse_machinery.train.reinforce_soccer import RandomTeam, make_agent, train_independent, win_rates
 
     agent, _, log = train_independent(300, seed=0, eval_every=300, eval_episodes=100,
                                       against_random=True)

@@ -395,7 +395,7 @@ def test_learning_curve_and_run_many():
 def test_cliff_benchmark_output_format():
     import argparse
 
-    from rlcourse.bench import cliff
+    from rlcourse_machinery.bench import cliff
 
     parser = argparse.ArgumentParser()
     cliff.add_arguments(parser)
@@ -412,7 +412,7 @@ def test_cliff_benchmark_output_format():
 def test_frozenlake_benchmark_output_format(tmp_path):
     import argparse
 
-    from rlcourse.bench import frozenlake
+    from rlcourse_machinery.bench import frozenlake
 
     parser = argparse.ArgumentParser()
     frozenlake.add_arguments(parser)

@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 import rlcourse
-from rlcourse.train._runs import PACKAGE_DATA
+from rlcourse_machinery.train._runs import PACKAGE_DATA
 
 SOURCE = Path(rlcourse.__file__).parent
 

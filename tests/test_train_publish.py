@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from rlcourse.cli import main
+from rlcourse_machinery.cli import main
 from rlcourse.errors import UsageError
-from rlcourse.train import _runs
+from rlcourse_machinery.train import _runs
 
 DATA = _runs.PACKAGE_DATA
 
@@ -81,7 +81,7 @@ def test_a_failed_run_leaves_the_destination_untouched_and_a_rerun_publishes(
     argv, shipped, (module_name, function), calls = CASES[name]
     folder, out = destination(tmp_path, name, shipped)
     before = snapshot(folder)
-    owner = importlib.import_module(f"rlcourse.train.{module_name}")
+    owner = importlib.import_module(f"rlcourse_machinery.train.{module_name}")
     *path, function = function.split(".")
     for attribute in path:
         owner = getattr(owner, attribute)
@@ -123,7 +123,7 @@ def test_a_failed_run_leaves_the_destination_untouched_and_a_rerun_publishes(
 
 
 def test_a_rerun_of_one_seed_keeps_the_other_rows_and_their_provenance(tmp_path):
-    from rlcourse.train import dqn_grids
+    from rlcourse_machinery.train import dqn_grids
 
     folder, out = destination(tmp_path, "dqn-grids", ["dqn_grids/grids.csv"])
     shipped = dqn_grids.load_curves(folder / "grids.csv")
@@ -197,7 +197,7 @@ def test_write_atomic_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypa
 
 
 def test_bench_reinforce_cartpole_writes_its_log_atomically(tmp_path, monkeypatch):
-    from rlcourse.bench import reinforce_cartpole
+    from rlcourse_machinery.bench import reinforce_cartpole
 
     log = tmp_path / "curves.json"
     log.write_text("old log")
@@ -232,7 +232,7 @@ def test_a_killed_training_process_leaves_the_destination_untouched(tmp_path):
     folder, out = destination(tmp_path, "cartpole", ["cartpole/curves.csv", "cartpole/dqn.pt"])
     before = snapshot(folder)
     run_dir = tmp_path / "run"
-    code = ("from rlcourse.cli import main; main(['train', 'cartpole', '--algo', 'dqn', "
+    code = ("from rlcourse_machinery.cli import main; main(['train', 'cartpole', '--algo', 'dqn', "
             f"'--steps', '200000', '--eval-every', '100', '--eval-episodes', '1', "
             f"'--save-policy', '--out', {out!r}, '--run-dir', {str(run_dir)!r}])")
     process = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)

@@ -14,17 +14,17 @@ import gymnasium as gym
 import pytest
 import torch
 
-from rlcourse.train._runs import PACKAGE_DATA
+from rlcourse_machinery.train._runs import PACKAGE_DATA
 
 TORCH_REL = 1e-4
 # CPUs whose torch kernels were seen not to repeat the long shipped torch runs below bit for
-# bit (rlcourse.train._runs.cpu_kernels(); 2026-12-22: four tests failed there, passed on CI
+# bit (rlcourse_machinery.train._runs.cpu_kernels(); 2026-12-22: four tests failed there, passed on CI
 # and on the machines that trained the runs); the short prefixes above still match there
 OTHER_ROUNDING = {"AVX2, AuthenticAMD AMD EPYC"}
 
 
 def same_kernels_as_the_shipped_runs():
-    from rlcourse.train._runs import cpu_kernels
+    from rlcourse_machinery.train._runs import cpu_kernels
 
     if cpu_kernels() in OTHER_ROUNDING:
         pytest.skip(f"{cpu_kernels()}: this CPU's torch kernels round differently from those "
@@ -47,7 +47,7 @@ def close(got, shipped):
 
 @pytest.mark.parametrize("env, budget", [("robot", 2_100), ("taxi", 5_200)])
 def test_dqn_grids_q_learning_rows_reproduce_exactly(env, budget):
-    from rlcourse.train import dqn_grids
+    from rlcourse_machinery.train import dqn_grids
 
     shipped = dqn_grids.load_curves()
     for seed in (0, 1, 2):
@@ -65,7 +65,7 @@ def test_reinforce_frozenlake_first_blocks_reproduce():
     import numpy as np
 
     from rlcourse.deep.reinforce import REINFORCE
-    from rlcourse.train import reinforce_frozenlake as lake
+    from rlcourse_machinery.train import reinforce_frozenlake as lake
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "frozenlake.json").read_text())
     runs = [r for r in shipped["lr_sweep"] if (r["lr"], r["seed"]) in
@@ -81,9 +81,9 @@ def test_reinforce_frozenlake_first_blocks_reproduce():
 
 
 def test_reinforce_cartpole_variants_first_episodes_reproduce():
-    from rlcourse.bench.reinforce_cartpole import ENV_ID
+    from rlcourse_machinery.bench.reinforce_cartpole import ENV_ID
     from rlcourse.deep.reinforce import REINFORCE, renamed
-    from rlcourse.train.reinforce_cartpole_variants import VARIANTS
+    from rlcourse_machinery.train.reinforce_cartpole_variants import VARIANTS
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_variants.json").read_text())
     assert set(shipped["variants"]) == set(VARIANTS)
@@ -98,7 +98,7 @@ def test_reinforce_cartpole_variants_first_episodes_reproduce():
 
 
 def test_bench_reinforce_cartpole_first_evaluations_reproduce():
-    from rlcourse.bench import reinforce_cartpole
+    from rlcourse_machinery.bench import reinforce_cartpole
     from rlcourse.deep.reinforce import renamed
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_curves.json").read_text())
@@ -115,7 +115,7 @@ def test_bench_reinforce_cartpole_first_evaluations_reproduce():
 
 def test_reinforce_soccer_first_evaluations_reproduce():
     from rlcourse.deep.reinforce import renamed
-    from rlcourse.train import reinforce_soccer
+    from rlcourse_machinery.train import reinforce_soccer
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "soccer.json").read_text())
     agent = reinforce_soccer.AGENT
@@ -126,7 +126,7 @@ def test_reinforce_soccer_first_evaluations_reproduce():
 
 
 def _cartpole_prefix(algo, variant, seed, evaluations, budget):
-    from rlcourse.train import cartpole
+    from rlcourse_machinery.train import cartpole
 
     logger = cartpole.CurveLogger(algo, variant, seed, 2_000, 20)
     model = cartpole._model(algo, variant, seed)
@@ -144,7 +144,7 @@ def _cartpole_prefix(algo, variant, seed, evaluations, budget):
     ("dqn", "no-replay", 1), ("dqn", "neither", 1), ("a2c", "full", 1),
     ("reinforce", "full", 1), ("one-step-ac", "full", 1)])
 def test_cartpole_curves_first_evaluations_reproduce(algo, variant, evaluations):
-    from rlcourse.train import cartpole
+    from rlcourse_machinery.train import cartpole
 
     budget = cartpole.DEFAULT_STEPS[algo] if algo == "dqn" else 100_000   # as shipped
     logger = _cartpole_prefix(algo, variant, 0, evaluations, budget)
@@ -165,7 +165,7 @@ def test_cartpole_curves_first_evaluations_reproduce(algo, variant, evaluations)
 
 def test_moving_obstacles_first_evaluation_reproduces():
     from rlcourse.deep.actor_critic import A2C
-    from rlcourse.train import moving_obstacles
+    from rlcourse_machinery.train import moving_obstacles
 
     envs = [gym.make(moving_obstacles.ENV_ID) for _ in range(200)]
     rows = []
@@ -195,7 +195,7 @@ def test_moving_obstacles_first_evaluation_reproduces():
 def test_bench_frozenlake_tables_reproduce_exactly_with_seed_0(method, size):
     import numpy as np
 
-    from rlcourse.bench import frozenlake
+    from rlcourse_machinery.bench import frozenlake
 
     tables = np.load(PACKAGE_DATA / "frozenlake" / "frozenlake_tables.npz")
     result, _ = frozenlake.train(method, size, seed=0)
@@ -206,8 +206,8 @@ def test_sarsa_schedules_shipped_run_reproduces_exactly():
     # one of the ten shipped runs (30,000 episodes of SARSA on FrozenLake 8x8, then 10,000
     # evaluation episodes): the same success rate to the last digit
     from rlcourse import tabular
-    from rlcourse.bench import frozenlake as lake
-    from rlcourse.train import sarsa_schedules
+    from rlcourse_machinery.bench import frozenlake as lake
+    from rlcourse_machinery.train import sarsa_schedules
 
     shipped = json.loads((PACKAGE_DATA / "frozenlake" / sarsa_schedules.FILE).read_text())
     run = next(r for r in shipped["runs"] if r["schedule"] == "linear" and r["seed"] == 1)
@@ -223,7 +223,7 @@ def test_dqn_grids_dqn_first_evaluations_reproduce(env):
 
     from rlcourse.deep.dqn import DQN
     from rlcourse.tabular import ToyTextModel
-    from rlcourse.train import dqn_grids
+    from rlcourse_machinery.train import dqn_grids
 
     settings = dqn_grids.SETTINGS[env]
     model = ToyTextModel(gym.make(settings["id"]))
@@ -248,7 +248,7 @@ def test_reinforce_cartpole_stopping_rule_reproduces_a_shipped_seed():
     same_kernels_as_the_shipped_runs()
     import json
 
-    from rlcourse.bench import reinforce_cartpole as bench
+    from rlcourse_machinery.bench import reinforce_cartpole as bench
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_stopping.json").read_text())
     logged = shipped["runs"]["202"]
@@ -274,7 +274,7 @@ def test_shipped_cartpole_policies_are_the_commands_best_checkpoints(algo, weigh
     same_kernels_as_the_shipped_runs()
     # `rlcourse train cartpole --algo ALGO --seeds 0 --save-policy` saves seed 0's model at
     # its best evaluation; train up to that step and compare the checkpoints
-    from rlcourse.train import cartpole
+    from rlcourse_machinery.train import cartpole
 
     shipped = torch.load(cartpole.DATA / f"{algo}.pt", weights_only=True)
     logger = cartpole.CurveLogger(algo, "full", 0, 2_000, 20, save_to=tmp_path / "policy.pt")
@@ -294,7 +294,7 @@ def test_the_shipped_optimum_of_the_moving_obstacles_world_reproduces_exactly():
     # the exact success rates of `rlcourse train moving-obstacles-optimum` (numpy: the same
     # digits): the best policy, the return-optimal one and the shipped A2C network
     from rlcourse import moving_obstacles_dp as dp
-    from rlcourse.train import moving_obstacles, moving_obstacles_optimum as optimum
+    from rlcourse_machinery.train import moving_obstacles, moving_obstacles_optimum as optimum
 
     shipped = optimum.load()
     world = dp.obstacle_model()
@@ -316,7 +316,7 @@ def test_the_shipped_elite_runs_first_iteration_reproduces(tmp_path):
     # steps, about 25 s of CPU)
     import csv
 
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     assert main(["train", "fetchslide", "--algo", "elite", "--iterations", "1",
                  "--out", str(tmp_path / "run")]) == 0
@@ -339,7 +339,7 @@ def test_the_shipped_her_runs_first_evaluation_reproduces(tmp_path):
     import csv
     import json
 
-    from rlcourse.cli import main
+    from rlcourse_machinery.cli import main
 
     record = json.loads((PACKAGE_DATA / "fetchslide" / "policy.json").read_text())
     argv = record["commands"][0]["argv"]

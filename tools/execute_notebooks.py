@@ -4,7 +4,7 @@
 
 Progress bars are switched off (RLCOURSE_NO_PROGRESS=1), so the stored outputs are the ones
 nbval reproduces. The notebook gets the course's `kernelspec` and `language_info` metadata
-(rlcourse.exercises.set_kernel_metadata), so that opening it in JupyterLab does not mark it
+(rlcourse_machinery.exercises.set_kernel_metadata), so that opening it in JupyterLab does not mark it
 modified. Prints each notebook's wall time and size: keep them under 60 s and 1 MB.
 Then run `rlcourse exercises build` for changed solutions, and `python -m pytest PATH`.
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 import nbformat
 from nbclient import NotebookClient
 
-from rlcourse.exercises import set_kernel_metadata
+from rlcourse_machinery.exercises import set_kernel_metadata
 
 
 def execute(path: Path, timeout: int = 600) -> float:

@@ -284,14 +284,14 @@ def main(argv):
     torch_line = install_torch(pins()["torch"])
     install_course(torch_line)
     say("Checking the installation: rlcourse doctor")
-    if subprocess.call([sys.executable, "-m", "rlcourse.cli", "doctor"], cwd=ROOT) != 0:
+    if subprocess.call([sys.executable, "-m", "rlcourse_machinery.cli", "doctor"], cwd=ROOT) != 0:
         fail("set-up is not complete: apply the fixes above and run `python3 tools/setup.py` "
              "again (or start the course anyway with `rlcourse lab`).")
     scripts = Path(sysconfig.get_path("scripts"))
     on_path = shutil.which("rlcourse")
     command = "rlcourse" if on_path and Path(on_path).parent == scripts else scripts / "rlcourse"
     say(f"Set-up done. Next time, open the course with `{command} lab`.")
-    return subprocess.call([sys.executable, "-m", "rlcourse.cli", "lab", *argv], cwd=ROOT)
+    return subprocess.call([sys.executable, "-m", "rlcourse_machinery.cli", "lab", *argv], cwd=ROOT)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ playing several side by side.
     run_episodes(envs, act, seeds)   one episode in each environment, side by side
 
 `rlcourse.deep.reinforce.REINFORCE` collects its batches with `run_episodes`; a learner fed
-from outside (the two teams of `rlcourse.train.reinforce_soccer`) builds `Episode`s itself.
+from outside (the two teams of `rlcourse_machinery.train.reinforce_soccer`) builds `Episode`s itself.
 (The tabular units' `rlcourse.tabular.Episode` is another record: integer states S_0..S_T
 and whether S_T is terminal, what prediction needs to bootstrap.)
 """

@@ -2,7 +2,7 @@
 episodes for the replay buffer.
 
 numpy, not torch, on purpose: a second process that only collects episodes
-(`rlcourse.train._fetchslide.collect`) needs no torch, and one actor call on a few
+(`rlcourse_machinery.train._fetchslide.collect`) needs no torch, and one actor call on a few
 observations is faster in numpy than through torch's dispatch.
 
 * `ActorWeights`: the actor ``pi(s, g)`` as a list of numpy ``(weight, bias)`` layers;
