@@ -385,3 +385,23 @@ def test_a_fresh_student_process_runs_in_a_memory_cgroup_of_its_own():
         process.close()
     assert not process.cgroup.path.exists()
     assert not sandbox.leftovers(uids=[process.uid], wait=5)["processes"]
+
+
+# --- the machinery in the sandbox: only the student side -------------------------------------
+@needs_sandbox
+def test_the_sandbox_holds_the_library_and_only_the_student_side_of_the_machinery(tmp_path):
+    probe = ("import importlib.util as u, os, rlcourse_machinery as m\n"
+             "import rlcourse.tabular, rlcourse.data\n"
+             "names = ['grading.runner', 'grading.sandbox', 'grading.checks.ex00_start_here',\n"
+             "         'bench.grading', 'train._runs', 'cli']\n"
+             "def there(name):\n"
+             "    try:\n"
+             "        return u.find_spec('rlcourse_machinery.' + name) is not None\n"
+             "    except ModuleNotFoundError:\n"
+             "        return False\n"
+             "found = [n for n in names if there(n)]\n"
+             "files = sorted(os.listdir(os.path.dirname(m.__file__)))\n"
+             "raise RuntimeError(f'found {found} files {files}')")
+    [report] = grade_many([solved_00_with(tmp_path, "00_start_here.ipynb", probe)], timeout=300)
+    assert report["score"] == 13, report["error"]
+    assert "found [] files ['__init__.py', 'grading']" in report["error"], report["error"]
