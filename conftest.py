@@ -17,11 +17,16 @@ os.environ.setdefault("PYDEVD_DISABLE_FILE_VALIDATION", "1")
 collect_ignore = ["exercises", "tools", "build", "my-work"]
 
 
+#: test files whose module-scoped fixtures (a trained run, a solved model) are built once
+#: per worker: their tests stay together
+SHARED_FIXTURES = {"test_bad_input.py", "test_car_rental.py", "test_fetchslide_train.py",
+                   "test_grading_protocol_attacks.py"}
+
+
 def pytest_collection_modifyitems(config, items):
-    """Under `pytest -n N` (``--dist loadgroup``, pyproject.toml) each file's tests stay on one
-    worker: a notebook's cells share a kernel and must run in order, and a module's
-    fixtures are built once. The exception is tests/test_mutants.py, whose 500-odd wrong and
-    right attempts stand alone: they are spread over the workers like any ungrouped test."""
+    """Under `pytest -n N` (``--dist loadgroup``, pyproject.toml) a notebook's cells stay on
+    one worker, in order (they share a kernel), and so do the tests of a file in
+    `SHARED_FIXTURES`; every other test is spread over the workers on its own."""
     for item in items:
-        if item.path.name != "test_mutants.py":
+        if item.path.suffix == ".ipynb" or item.path.name in SHARED_FIXTURES:
             item.add_marker(pytest.mark.xdist_group(str(item.path.relative_to(config.rootpath))))

@@ -295,3 +295,13 @@ def test_a_planted_reverse_import_breaks_the_contract(tmp_path, module, planted,
     result = _lint_imports(root)
     assert result.returncode != 0 and "1 broken" in result.stdout
     assert broken in " ".join(result.stdout.split()), result.stdout
+
+
+def test_files_with_module_fixtures_keep_their_tests_on_one_worker():
+    """conftest.SHARED_FIXTURES lists every test file that builds a module- or session-scoped
+    fixture (under xdist those tests are kept together, so the fixture is built once)."""
+    import conftest
+
+    defining = {path.name for path in (ROOT / "tests").glob("test_*.py")
+                if re.search(r"scope=[\"'](module|session)[\"']", path.read_text())}
+    assert defining == conftest.SHARED_FIXTURES
