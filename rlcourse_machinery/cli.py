@@ -13,11 +13,9 @@ work, naming the option, its value and the fix).
 """
 
 import argparse
-import ast
 import importlib
 import importlib.util
 import json
-import pkgutil
 import sys
 from pathlib import Path
 
@@ -37,27 +35,12 @@ def course_root() -> Path:
                      "run this command inside your clone of the course")
 
 
-def _plugins(package_name):
-    """The command modules of `rlcourse_machinery.bench` or `rlcourse_machinery.train`: ``{NAME: (module, HELP)}``.
+def _plugins(command):
+    """The commands of ``rlcourse COMMAND`` (bench or train): ``{NAME: (module, help)}``,
+    from the static table in `rlcourse_machinery.commands` (nothing is imported)."""
+    from rlcourse_machinery import commands
 
-    NAME and HELP are read from each module's source without importing it, so that
-    ``rlcourse bench --help`` does not import torch; a module is imported only when its
-    command is used (`_load`).
-    """
-    package = importlib.import_module(package_name)
-    found = {}
-    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
-        if info.name.startswith("_"):
-            continue
-        path = Path(package.__path__[0]) / f"{info.name}.py"
-        constants = {}
-        for node in ast.parse(path.read_text(encoding="utf-8")).body:
-            if isinstance(node, ast.Assign) and len(node.targets) == 1 \
-                    and isinstance(node.targets[0], ast.Name) and node.targets[0].id in ("NAME", "HELP"):
-                constants[node.targets[0].id] = ast.literal_eval(node.value)
-        found[constants.get("NAME", info.name)] = (f"{package_name}.{info.name}",
-                                                   constants.get("HELP", ""))
-    return found
+    return {"bench": commands.BENCH, "train": commands.TRAIN}[command]
 
 
 # --- doctor, lab -----------------------------------------------------------------------------
@@ -158,7 +141,7 @@ def _requested(argv, command):
 
 
 def _add_plugins(subparsers, command, requested, parsers):
-    for name, (module_name, help_text) in _plugins(f"rlcourse_machinery.{command}").items():
+    for name, (module_name, help_text) in _plugins(command).items():
         text = help_text.replace("%", "%%")  # argparse formats help strings with %
         parser = subparsers.add_parser(name, help=text, description=text)
         parsers[(command, name)] = parser

@@ -84,7 +84,7 @@ def plugin_parsers():
     from rlcourse_machinery.cli import _plugins
 
     for group in ("bench", "train"):
-        for name in _plugins(f"rlcourse_machinery.{group}"):
+        for name in _plugins(group):
             yield f"{group} {name}", build_parser([group, name]).commands[(group, name)]
 
 
@@ -159,3 +159,15 @@ def test_train_commands_print_json_as_bench_commands_do(tmp_path, capsys):
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["out"] == str(tmp_path / "sarsa_schedules.json")
     assert (tmp_path / "sarsa_schedules.json").exists()
+
+
+def test_the_command_table_names_every_command_module_and_only_those():
+    import pkgutil
+
+    from rlcourse_machinery import bench, commands, train
+
+    for package, table in ((bench, commands.BENCH), (train, commands.TRAIN)):
+        modules = {f"{package.__name__}.{info.name}" for info in pkgutil.iter_modules(
+            package.__path__) if not info.name.startswith("_")}
+        assert sorted(module for module, _ in table.values()) == sorted(modules)
+        assert all(help_text and "\n" not in help_text for _, help_text in table.values())

@@ -1,9 +1,9 @@
 """Named benchmarks behind ``rlcourse bench NAME``.
 
-Each module in this package is one benchmark and defines:
+Each module in this package is one benchmark, named with its line of help in
+`rlcourse_machinery.commands` (``"testbed": ("rlcourse_machinery.bench.testbed", "...")``),
+and defines:
 
-    NAME = "testbed"                  # the sub-command
-    HELP = "one line for --help"
     def add_arguments(parser): ...    # its own options (``--json`` is added for it),
                                       # checked while parsing (`rlcourse_machinery.arguments`)
     def run(args) -> dict: ...        # the measurement; the CLI prints it

@@ -9,9 +9,6 @@ mean return reaches 475. Target: solved within 200,000 steps for every seed.
 
 from rlcourse_machinery.bench import _cartpole
 
-NAME = "a2c-cartpole"
-HELP = "train A2C on CartPole-v1 per seed: steps to a mean evaluation return of 475, seconds"
-
 
 def add_arguments(parser):
     _cartpole.add_arguments(parser, steps=200_000)

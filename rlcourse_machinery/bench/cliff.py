@@ -18,8 +18,6 @@ from rlcourse import tabular
 
 from rlcourse_machinery import arguments
 
-NAME = "cliff"
-HELP = "SARSA vs Q-learning on CliffWalking-v1 (S&B Fig 6.4): online and greedy returns"
 
 TARGETS = {"sarsa_online": (-30.0, -20.0), "q_learning_online": (-60.0, -40.0),
            "q_learning_greedy": -13.0}

@@ -25,9 +25,7 @@ import time
 from rlcourse_machinery.bench import _cartpole
 from rlcourse.errors import UsageError
 
-NAME = "dqn-cartpole"
 TARGET_CPU_RATIO = 1 / 3        # our DQN's CPU time over SB3's, for every seed
-HELP = "train DQN on CartPole-v1 per seed: steps to a mean evaluation return of 475, seconds"
 
 
 def add_arguments(parser):

@@ -16,9 +16,6 @@ from pathlib import Path
 
 from rlcourse.errors import UsageError
 
-NAME = "fetchslide"
-HELP = "evaluate a FetchSlide policy (default: the shipped one) on seeded episodes"
-
 
 def add_arguments(parser):
     from rlcourse_machinery import arguments

@@ -44,8 +44,6 @@ from pathlib import Path
 from rlcourse.errors import UsageError
 
 NAME = "fetchslide-speed"
-HELP = ("time the parts of a DDPG+HER training cycle, whole cycles in several layouts, and "
-        "the speed levers")
 
 LAYOUTS = [  # (workers, threads, episodes per cycle)
     (0, 1, 2), (1, 1, 2), (1, 2, 2), (1, 1, 4), (1, 2, 4)]

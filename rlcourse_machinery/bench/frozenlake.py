@@ -31,8 +31,6 @@ from rlcourse import dp, mdp, policies, tabular
 from rlcourse_machinery import arguments
 from rlcourse.errors import UsageError
 
-NAME = "frozenlake"
-HELP = "Q-learning and SARSA on slippery FrozenLake 4x4 and 8x8 vs the value-iteration optimum"
 
 MAPS = {"4x4": ("FrozenLake-v1", 100), "8x8": ("FrozenLake8x8-v1", 200)}
 TARGETS = {"4x4": 0.72, "8x8": 0.88}

@@ -32,9 +32,6 @@ from pathlib import Path
 
 from rlcourse_machinery import arguments
 
-NAME = "grading"
-HELP = ("the grader's overhead per notebook (wall minus the notebook's own cell time) and the "
-        "speed-up of --jobs 2 over --jobs 1 on copies of a solved exercise")
 TARGET_OVERHEAD_S = 1.0
 TARGET_SPEEDUP = 1.8
 

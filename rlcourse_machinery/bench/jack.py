@@ -25,9 +25,6 @@ import numpy as np
 
 from rlcourse_machinery import arguments
 
-NAME = "jack"
-HELP = "Jack's car rental (S&B Fig 4.2): build the MDP, run policy iteration, time both"
-
 
 def add_arguments(parser):
     parser.add_argument("--variant", choices=["exact", "truncated", "constant-returns"],

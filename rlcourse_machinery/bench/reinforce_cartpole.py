@@ -39,7 +39,6 @@ from rlcourse.deep.reinforce import REINFORCE
 from rlcourse.errors import UsageError
 
 NAME = "reinforce-cartpole"
-HELP = "REINFORCE on CartPole-v1: episodes until the 20-episode evaluation mean reaches 475"
 
 ENV_ID = "CartPole-v1"
 THRESHOLD = 475.0

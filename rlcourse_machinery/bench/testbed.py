@@ -18,9 +18,6 @@ import time
 from rlcourse_machinery import arguments
 from rlcourse.bandits import UCB, EpsilonGreedy, GaussianTestbed, GradientBandit, simulate
 
-NAME = "testbed"
-HELP = ("S&B's 10-armed testbed: greedy, epsilon 0.01/0.1, UCB c=2, gradient alpha=0.1; "
-        "average reward, % optimal over the last 100 steps, and seconds per agent")
 
 LAST = 100  # steps at the end over which the averages are taken
 

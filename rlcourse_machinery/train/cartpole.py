@@ -48,7 +48,6 @@ from rlcourse_machinery.train import _runs
 from rlcourse_machinery.train._results import csv_text, merger
 
 NAME = "cartpole"
-HELP = "train DQN, A2C, one-step actor-critic or REINFORCE on CartPole-v1; log curves"
 
 DATA = data.ROOT / "cartpole"
 ALGOS = ("dqn", "a2c", "one-step-ac", "reinforce")

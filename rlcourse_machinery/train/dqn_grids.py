@@ -32,7 +32,6 @@ from rlcourse_machinery.train import _runs
 from rlcourse_machinery.train._results import csv_text, merger
 
 NAME = "dqn-grids"
-HELP = "DQN vs tabular Q-learning on the 5x5 robot world and Taxi-v4; log learning curves"
 
 DATA = data.ROOT / "dqn_grids"
 COLUMNS = ["env", "method", "seed", "step", "mean_return"]

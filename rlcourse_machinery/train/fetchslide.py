@@ -30,5 +30,3 @@ from rlcourse_machinery.train._fetchslide.loop import EVAL_SEED_START, evaluate,
 from rlcourse_machinery.train._fetchslide.options import add_arguments  # noqa: F401
 from rlcourse_machinery.train._fetchslide.runfolder import CHECKPOINT, SNAPSHOTS  # noqa: F401
 
-NAME = "fetchslide"
-HELP = "train a FetchSlide policy (DDPG+HER or the student report's elite-batch method)"

@@ -12,7 +12,6 @@ on the same disjoint seed ranges) without replacing the shipped policy.
 """
 
 NAME = "fetchslide-export"
-HELP = "publish a finished FetchSlide run (HER: choose and ship its policy; elite: its logs)"
 
 
 DEFAULTS = {"episodes": 100, "seed": 0, "select_seed": 2_000_000, "ranges": 3}

@@ -32,7 +32,6 @@ from rlcourse_machinery.train import _runs
 from rlcourse_machinery.train._results import csv_text
 
 NAME = "moving-obstacles"
-HELP = "train A2C on the moving-obstacles robot world (question 14); log curves"
 
 ENV_ID = "rlcourse/MovingObstacles-v0"
 DATA = data.ROOT / "moving_obstacles"

@@ -37,8 +37,6 @@ from rlcourse.errors import InvalidValue, UsageError
 from rlcourse_machinery.train import _runs
 
 NAME = "moving-obstacles-optimum"
-HELP = ("exact optimum of the moving-obstacles world (backward induction) beside the random "
-        "and the shipped A2C policies")
 
 FILE = "optimum.json"
 DATA = data.ROOT / "moving_obstacles"

@@ -39,8 +39,6 @@ from rlcourse_machinery.train.moving_obstacles import DATA, ENV_ID, OutcomeLogge
 from rlcourse.errors import InvalidValue, UsageError
 
 NAME = "moving-obstacles-plateau"
-HELP = ("why A2C levels off among moving obstacles: its settings, the network's capacity, "
-        "a warm start")
 
 FILE = "plateau.json"
 EVAL_EVERY = 20_000

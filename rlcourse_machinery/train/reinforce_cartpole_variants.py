@@ -20,7 +20,6 @@ from rlcourse_machinery.train._results import publish_json
 
 NAME = "reinforce-cartpole-variants"
 FILE = "cartpole_variants.json"
-HELP = "CartPole-v1: REINFORCE with the total return, reward-to-go, a baseline, normalisation"
 
 VARIANTS = {name: renamed(config) for name, config in {    # today's option names
     "total return": {**BEST, "returns": "total", "baseline": False, "normalize": False},

@@ -31,7 +31,6 @@ from rlcourse_machinery.train import _runs
 from rlcourse_machinery.train._results import publish_json
 
 NAME = "reinforce-frozenlake"
-HELP = "FrozenLake (not slippery): the conversation's REINFORCE by learning rate, and its variants"
 
 SEED_ALGORITHM = dict(returns="total", gamma=1.0, hidden_sizes=(), normalize=False,
                       baseline=False, batch_episodes=1, optimizer="adam")

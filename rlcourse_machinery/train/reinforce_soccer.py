@@ -32,7 +32,6 @@ from rlcourse_machinery.train._results import publish_json
 
 NAME = "reinforce-soccer"
 FILE = "soccer.json"
-HELP = "grid soccer: REINFORCE vs a random team, and two independent REINFORCE teams"
 
 #: hyperparameters of both teams' agents
 AGENT = dict(returns="reward_to_go", gamma=0.99, baseline=True, normalize=False,

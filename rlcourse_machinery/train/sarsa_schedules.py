@@ -30,7 +30,6 @@ from rlcourse_machinery.train import _runs
 from rlcourse_machinery.train._results import publish_json
 
 NAME = "sarsa-schedules"
-HELP = "SARSA on FrozenLake 8x8: epsilon falling linearly to 0 vs the GLIE 1000/(1000+k)"
 
 FILE = "sarsa_schedules.json"
 SIZE = "8x8"
