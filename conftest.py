@@ -26,7 +26,10 @@ SHARED_FIXTURES = {"test_bad_input.py", "test_car_rental.py", "test_fetchslide_t
 def pytest_collection_modifyitems(config, items):
     """Under `pytest -n N` (``--dist loadgroup``, pyproject.toml) a notebook's cells stay on
     one worker, in order (they share a kernel), and so do the tests of a file in
-    `SHARED_FIXTURES`; every other test is spread over the workers on its own."""
+    `SHARED_FIXTURES`; every other test is spread over the workers on its own. The lectures'
+    cells are marked slow (``-m "not slow"``, the fast tier, leaves them out)."""
     for item in items:
         if item.path.suffix == ".ipynb" or item.path.name in SHARED_FIXTURES:
             item.add_marker(pytest.mark.xdist_group(str(item.path.relative_to(config.rootpath))))
+        if item.path.suffix == ".ipynb":      # a lecture, executed: not in the fast tier
+            item.add_marker(pytest.mark.slow)

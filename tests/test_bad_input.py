@@ -108,12 +108,20 @@ def test_number_checks_accept_and_convert(check, args, expected):
     assert value == expected and type(value) is type(expected)
 
 
-def test_every_accepted_seed_seeds_numpy_and_torch():
+def test_every_accepted_seed_seeds_numpy_and_torch_and_the_first_refused_one_would_not():
     torch = pytest.importorskip("torch")
     for s in (0, validate.SEED_MAX):
-        np.random.seed(validate.seed("seed", s))
-        np.random.default_rng(s)
-        torch.manual_seed(s)
+        draws = []
+        for _ in range(2):                     # the same seed, the same draws
+            np.random.seed(validate.seed("seed", s))
+            torch.manual_seed(s)
+            draws.append((np.random.rand(), np.random.default_rng(s).random(),
+                          float(torch.rand(1))))
+        assert draws[0] == draws[1]
+    with pytest.raises(ValueError):            # SEED_MAX is numpy's own bound
+        np.random.seed(validate.SEED_MAX + 1)
+    with pytest.raises(ValueError, match="seed"):
+        validate.seed("seed", validate.SEED_MAX + 1)
 
 
 # --- rlcourse.validate: output paths ------------------------------------------------------

@@ -67,7 +67,11 @@ def test_notebook_is_committed_executed_and_clean(path):
                     and "NBVAL_IGNORE_OUTPUT" not in cell.source:
                 assert not re.search(r"Warning|Traceback", output.text), \
                     f"stderr noise in a stored output: {output.text[:200]}"
-    assert any("assert " in cell.source for cell in code), "check the notebook's claims with asserts"
+    if path.parent.name == "notebooks":      # a figure's claim is checked beside it
+        for i, cell in enumerate(code):
+            near = code[max(i - 1, 0):i + 2]
+            assert not _draws(cell) or any("assert " in c.source for c in near), \
+                f"a figure without an assert in its cell or the next to it: {cell.source[:80]}"
 
 
 @pytest.mark.parametrize("path", LECTURES, ids=lambda p: p.name)

@@ -20,6 +20,14 @@ KEYS = {"curves.csv": ("algo", "variant", "seed"), "dqn_diagnostics.csv": ("vari
         "grids.csv": ("env", "method", "seed")}
 
 
+# runs shipped before the commands recorded their commit (and some of their other fields);
+# no file may gain one: every newer run records every field
+LEGACY_RUNS = {"curves.csv": 8, "grids.csv": 4, "dqn_diagnostics.csv": 3,
+               "moving_obstacles_a2c.pt": 1, "a2c.pt": 1, "dqn.pt": 1,
+               "cartpole_variants.json": 1, "cartpole_curves.json": 1, "frozenlake.json": 1,
+               "frozenlake_tables.npz": 1, "sarsa_schedules.json": 1}
+
+
 def test_the_shipped_results_are_found():
     names = {p.name for p in SHIPPED}
     assert {"curves.csv", "dqn.pt", "grids.csv", "soccer.json", "frozenlake.json",
@@ -33,14 +41,18 @@ def test_every_shipped_file_has_provenance(path):
     for run in record["runs"]:
         missing = [f for f in _runs.FIELDS if f not in run]
         assert not missing, f"{path.name}: provenance without {missing}"
-        assert run["command"] != "" and (run["command"].startswith("rlcourse ")
-                                         or run["command"].startswith("unknown"))
-        for field in ("wall_seconds", "cpu_seconds"):
-            assert run[field] == "unknown" or run[field] >= 0
-        assert run["seeds"] == "unknown" or all(isinstance(s, int) for s in run["seeds"])
-        assert run["commit"] == "unknown" or len(run["commit"]) == 40
-        if run["commit"] == "unknown":         # shipped before the commands recorded it
-            assert all(len(s["commit"]) == 40 for s in run["shipped_in"])
+        unknown = [f for f in _runs.FIELDS if run[f] == _runs.UNKNOWN]
+        if run["commit"] != _runs.UNKNOWN:    # recorded by the command: every field known
+            assert not unknown, f"{path.name}: a recorded run without {unknown}"
+            assert run["command"].startswith("rlcourse ") and len(run["commit"]) == 40
+            assert all(run[f] >= 0 for f in ("wall_seconds", "cpu_seconds"))
+            assert run["seeds"] and all(isinstance(s, int) for s in run["seeds"])
+            assert run["packages"]["torch"] and run["date"][:2] == "20"
+        else:                                  # shipped before the commands recorded it
+            assert run["shipped_in"] and all(len(s["commit"]) == 40 for s in run["shipped_in"])
+    legacy = sum(run["commit"] == _runs.UNKNOWN for run in record["runs"])
+    assert legacy <= LEGACY_RUNS.get(path.name, 0), \
+        f"{path.name}: {legacy} runs without a recorded commit; publish with the command"
 
 
 @pytest.mark.parametrize("name", sorted(KEYS))

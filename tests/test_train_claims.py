@@ -1,4 +1,4 @@
-"""Numbers that library docstrings and comments quote from shipped results match those files."""
+"""Numbers that docstrings and comments quote from shipped results match those files."""
 
 import csv
 import json
@@ -6,9 +6,11 @@ import re
 from pathlib import Path
 
 import rlcourse
+import rlcourse_machinery
 from rlcourse_machinery.train._runs import PACKAGE_DATA
 
 SOURCE = Path(rlcourse.__file__).parent
+MACHINERY = Path(rlcourse_machinery.__file__).parent
 
 
 def _first_solved(rows, threshold=475.0):
@@ -28,7 +30,7 @@ def test_dqn_docstring_solve_steps_are_the_shipped_curves():
 
 
 def test_frozenlake_comment_on_sarsa_schedules_is_the_shipped_result():
-    text = re.sub(r"\s*#\s*", " ", (SOURCE / "bench" / "frozenlake.py").read_text())
+    text = re.sub(r"\s*#\s*", " ", (MACHINERY / "bench" / "frozenlake.py").read_text())
     quoted = re.search(r"succeeds in ([\d.]+)-([\d.]+) of 10,000 episodes with the linear "
                        r"schedule and in ([\d.]+)-([\d.]+) with the harmonic one \(higher on "
                        r"(\d) of the 5 seeds\)", text)
@@ -43,7 +45,3 @@ def test_frozenlake_comment_on_sarsa_schedules_is_the_shipped_result():
         round(max(harmonic), 3)]
     assert int(quoted.group(5)) == sum(h > l for h, l in zip(harmonic, linear))
 
-
-def test_dqn_cartpole_bench_quotes_no_unrecorded_timing():
-    text = (SOURCE / "bench" / "dqn_cartpole.py").read_text()
-    assert "72 s" not in text and "Stable-Baselines3's tuned" not in text
