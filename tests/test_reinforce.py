@@ -231,20 +231,9 @@ def test_hyperparameters_have_dqn_and_a2c_names_and_seed_0_by_default():
     assert default.history == zero.history
 
 
-def test_the_old_names_are_refused_naming_the_new_ones():
-    with pytest.raises(UsageError, match="lr= is now learning_rate=.*entropy_coef= is now "
-                                         "ent_coef=.*renamed"):
-        REINFORCE("CartPole-v1", lr=0.05, entropy_coef=0.1)
-
-
-def test_renamed_reads_a_recorded_config_with_todays_names():
-    from rlcourse.deep.reinforce import renamed
-
-    recorded = {"returns": "total", "lr": 0.01, "entropy_coef": 0.0, "seed": None}
-    assert renamed(recorded) == {"returns": "total", "learning_rate": 0.01, "ent_coef": 0.0,
-                                 "seed": 0}
-    assert list(renamed(recorded)) == ["returns", "learning_rate", "ent_coef", "seed"]
-    assert renamed({"learning_rate": 0.1}) == {"learning_rate": 0.1}
+def test_an_unknown_keyword_is_refused_listing_the_options():
+    with pytest.raises(UsageError, match=r"unknown REINFORCE option\(s\) \['lr'\].*learning_rate"):
+        REINFORCE("CartPole-v1", lr=0.05)
 
 
 def test_load_reads_a_checkpoint_saved_with_the_old_names(tmp_path):

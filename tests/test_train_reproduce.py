@@ -82,14 +82,13 @@ def test_reinforce_frozenlake_first_blocks_reproduce():
 
 def test_reinforce_cartpole_variants_first_episodes_reproduce():
     from rlcourse_machinery.bench.reinforce_cartpole import ENV_ID
-    from rlcourse.deep.reinforce import REINFORCE, renamed
+    from rlcourse.deep.reinforce import REINFORCE
     from rlcourse_machinery.train.reinforce_cartpole_variants import VARIANTS
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_variants.json").read_text())
     assert set(shipped["variants"]) == set(VARIANTS)
     for name, config in VARIANTS.items():
-        # the file records the options by their names before the rename (lr, entropy_coef)
-        recorded = renamed(shipped["variants"][name]["config"])
+        recorded = shipped["variants"][name]["config"]
         assert recorded == {**config, "hidden_sizes": list(config["hidden_sizes"])}, name
         agent = REINFORCE(ENV_ID, seed=0, **recorded)
         agent.learn(total_episodes=10, progress_bar=False)          # two updates
@@ -99,12 +98,11 @@ def test_reinforce_cartpole_variants_first_episodes_reproduce():
 
 def test_bench_reinforce_cartpole_first_evaluations_reproduce():
     from rlcourse_machinery.bench import reinforce_cartpole
-    from rlcourse.deep.reinforce import renamed
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "cartpole_curves.json").read_text())
-    best = renamed({**reinforce_cartpole.BEST,
-                    "hidden_sizes": list(reinforce_cartpole.BEST["hidden_sizes"])})
-    assert renamed(shipped["config"]) == best       # the recorded config is today's
+    best = {**reinforce_cartpole.BEST,
+            "hidden_sizes": list(reinforce_cartpole.BEST["hidden_sizes"])}
+    assert shipped["config"] == best       # the recorded config is today's
     for seed in ("0", "1"):
         curve = reinforce_cartpole.train_one(int(seed), episodes=20)["curve"]
         logged = shipped["runs"][seed]["curve"][:2]
@@ -114,12 +112,11 @@ def test_bench_reinforce_cartpole_first_evaluations_reproduce():
 
 
 def test_reinforce_soccer_first_evaluations_reproduce():
-    from rlcourse.deep.reinforce import renamed
     from rlcourse_machinery.train import reinforce_soccer
 
     shipped = json.loads((PACKAGE_DATA / "reinforce" / "soccer.json").read_text())
     agent = reinforce_soccer.AGENT
-    assert renamed(shipped["config"]) == {**agent, "hidden_sizes": list(agent["hidden_sizes"])}
+    assert shipped["config"] == {**agent, "hidden_sizes": list(agent["hidden_sizes"])}
     _, _, log = reinforce_soccer.train_independent(
         250, 0, shipped["eval_every"], shipped["eval_episodes"], against_random=True)
     assert log == shipped["vs_random"]["0"][:2]      # rates of 200 games: k / 200 exactly

@@ -40,9 +40,8 @@ weight variants as options:
   policy from collapsing onto one action too early.
 
 The hyperparameters have DQN's and A2C's names (Stable-Baselines3's): ``learning_rate``,
-``ent_coef``, ``seed``; the old ``lr=`` and ``entropy_coef=`` are refused with the new name.
-Configs recorded before the rename (the JSON files in ``rlcourse/data/reinforce/``,
-checkpoints) say ``lr`` and ``entropy_coef``: `renamed` reads them with today's names.
+``ent_coef``, ``seed``. A checkpoint saved before they were renamed (``lr``,
+``entropy_coef``) still loads.
 """
 
 from __future__ import annotations
@@ -128,23 +127,8 @@ def reinforce_loss(log_probs: torch.Tensor, weights) -> torch.Tensor:
 
 # --- the agent --------------------------------------------------------------------------------
 
-#: old name -> today's name of REINFORCE's hyperparameters (DQN's and A2C's names since
-#: issue 16); the shipped JSON files in rlcourse/data/reinforce/ record the old names
-RENAMED = {"lr": "learning_rate", "entropy_coef": "ent_coef"}
-
-
-def renamed(config: dict) -> dict:
-    """A recorded REINFORCE config (a shipped JSON file's ``"config"``, an older checkpoint)
-    with today's hyperparameter names, in the same order: ``lr`` -> ``learning_rate``,
-    ``entropy_coef`` -> ``ent_coef``; ``seed`` None (an older default) -> 0.
-
-    >>> renamed({"lr": 0.01, "gamma": 0.99, "entropy_coef": 0.0})
-    {'learning_rate': 0.01, 'gamma': 0.99, 'ent_coef': 0.0}
-    """
-    config = {RENAMED.get(key, key): value for key, value in config.items()}
-    if "seed" in config and config["seed"] is None:
-        config["seed"] = 0
-    return config
+#: checkpoints saved before REINFORCE took DQN's and A2C's names still load (`REINFORCE.load`)
+_SAVED_NAMES = {"lr": "learning_rate", "entropy_coef": "ent_coef"}
 
 
 def _make_envs(env, n):
@@ -165,12 +149,7 @@ def _optimizer(name, parameters, learning_rate):
 
 
 def _refuse_unknown(given: dict):
-    """A UsageError for keywords REINFORCE does not take; an old name (``lr=``,
-    ``entropy_coef=``) is answered with today's."""
-    old = [f"{name}= is now {RENAMED[name]}=" for name in given if name in RENAMED]
-    if old:
-        raise UsageError(f"REINFORCE's {'; '.join(old)} (the names DQN and A2C use); for a "
-                         "recorded config, REINFORCE(env, **reinforce.renamed(config))")
+    """A UsageError for keywords REINFORCE does not take, listing those it does."""
     options = [name for name in inspect.signature(REINFORCE).parameters
                if name not in ("env", "unknown")]
     raise UsageError(f"unknown REINFORCE option(s) {sorted(given)}; the options are "
@@ -405,8 +384,11 @@ class REINFORCE:
         state = load_checkpoint(path, required=("kind", "config", "policy", "optimizer"))
         if state["kind"] != "rlcourse.REINFORCE":
             raise UsageError(f"{path} holds a {state['kind']!r} checkpoint, not REINFORCE")
+        config = {_SAVED_NAMES.get(key, key): value for key, value in state["config"].items()}
+        if config.get("seed", 0) is None:          # an older default
+            config["seed"] = 0
         agent = cls(env, observation_space=state["observation_space"],
-                    action_space=state["action_space"], **renamed(state["config"]))
+                    action_space=state["action_space"], **config)
         agent._seeded_envs = True          # the generator's state is restored below
         agent.policy.load_state_dict(state["policy"])
         agent.optimizer.load_state_dict(state["optimizer"])
@@ -422,4 +404,4 @@ class REINFORCE:
 
 
 __all__ = ["returns_to_go", "episode_weights", "normalize", "reinforce_loss",
-           "CategoricalPolicy", "Episode", "REINFORCE", "RETURN_MODES", "RENAMED", "renamed"]
+           "CategoricalPolicy", "Episode", "REINFORCE", "RETURN_MODES"]

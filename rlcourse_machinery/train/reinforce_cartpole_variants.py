@@ -14,19 +14,19 @@ import torch
 
 from rlcourse_machinery import arguments
 from rlcourse_machinery.bench.reinforce_cartpole import BEST, ENV_ID
-from rlcourse.deep.reinforce import REINFORCE, renamed
+from rlcourse.deep.reinforce import REINFORCE
 from rlcourse_machinery.train import _runs
 from rlcourse_machinery.train._results import publish_json
 
 NAME = "reinforce-cartpole-variants"
 FILE = "cartpole_variants.json"
 
-VARIANTS = {name: renamed(config) for name, config in {    # today's option names
+VARIANTS = {
     "total return": {**BEST, "returns": "total", "baseline": False, "normalize": False},
     "reward-to-go": {**BEST, "baseline": False, "normalize": False},
     "reward-to-go + baseline": {**BEST, "normalize": False},
     "reward-to-go + baseline + normalisation": dict(BEST),
-}.items()}
+}
 
 
 def add_arguments(parser):
