@@ -87,10 +87,10 @@ def test_the_shipped_policy_loads_weights_only():
 
 def test_both_algorithms_policies_and_checkpoints_load_and_bench(tmp_path, capsys):
     elite = tmp_path / "elite"
-    assert train("--algo", "elite", "--out", elite, "--trajectories", 2, "--iterations", 1,
+    assert train("--algo", "elite", "--run-dir", elite, "--trajectories", 2, "--iterations", 1,
                  "--max-episode-steps", 10, "--eval-episodes", 1) == 0
     her = tmp_path / "her"
-    assert train("--algo", "her", "--out", her, "--steps", 100, "--workers", 0,
+    assert train("--algo", "her", "--run-dir", her, "--steps", 100, "--workers", 0,
                  "--eval-every", 100, "--eval-episodes", 1, "--batch-size", 8,
                  "--updates-per-cycle", 1, "--buffer-episodes", 4) == 0
     capsys.readouterr()

@@ -29,7 +29,7 @@ def rows(path):
 @pytest.fixture(scope="module")
 def her_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("her") / "run"
-    assert train("--algo", "her", "--out", out, "--seed", 3, *TINY_HER) == 0
+    assert train("--algo", "her", "--run-dir", out, "--seed", 3, *TINY_HER) == 0
     return out
 
 
@@ -43,7 +43,7 @@ def test_her_run_writes_checkpoint_eval_rows_and_one_snapshot_per_evaluation(her
 
 def test_a_fresh_run_refuses_a_folder_with_a_checkpoint_and_overwrites_nothing(her_run, capsys):
     before = (her_run / "checkpoint.pt").read_bytes()
-    assert train("--algo", "her", "--out", her_run, *TINY_HER) == 2
+    assert train("--algo", "her", "--run-dir", her_run, *TINY_HER) == 2
     assert "--resume" in capsys.readouterr().err
     assert (her_run / "checkpoint.pt").read_bytes() == before
 
@@ -53,7 +53,7 @@ def test_a_fresh_run_refuses_a_folder_holding_another_runs_files(tmp_path, capsy
     out.mkdir()
     (out / "eval.csv").write_text("steps\n100\n")
     (out / "snapshots").mkdir()
-    assert train("--algo", "her", "--out", out, *TINY_HER) == 2
+    assert train("--algo", "her", "--run-dir", out, *TINY_HER) == 2
     err = capsys.readouterr().err
     assert "another run's files" in err and "eval.csv" in err and "snapshots" in err
     assert (out / "eval.csv").read_text() == "steps\n100\n"
@@ -61,13 +61,13 @@ def test_a_fresh_run_refuses_a_folder_holding_another_runs_files(tmp_path, capsy
 
 
 def test_resume_refuses_changed_options_and_the_other_algorithm(her_run, capsys):
-    assert train("--algo", "her", "--out", her_run, "--resume", "--steps", 300,
+    assert train("--algo", "her", "--run-dir", her_run, "--resume", "--steps", 300,
                  "--batch-size", 32) == 2
     assert "batch-size" in capsys.readouterr().err
-    assert train("--algo", "elite", "--out", her_run, "--resume", "--steps", 300) == 2
+    assert train("--algo", "elite", "--run-dir", her_run, "--resume", "--steps", 300) == 2
     assert "--algo her" in capsys.readouterr().err
     before = (her_run / "checkpoint.pt").read_bytes()
-    assert train("--algo", "her", "--out", her_run, "--resume", "--steps", 300,
+    assert train("--algo", "her", "--run-dir", her_run, "--resume", "--steps", 300,
                  "--seed", 4) == 2                        # the run was started with --seed 3
     err = capsys.readouterr().err
     assert "--seed 4" in err and "(3)" in err
@@ -76,19 +76,19 @@ def test_resume_refuses_changed_options_and_the_other_algorithm(her_run, capsys)
 
 def test_resume_accepts_the_seed_the_run_was_started_with(tmp_path, capsys):
     out = tmp_path / "run"
-    assert train("--algo", "her", "--out", out, "--seed", 3, *TINY_HER) == 0
+    assert train("--algo", "her", "--run-dir", out, "--seed", 3, *TINY_HER) == 0
     capsys.readouterr()
-    assert train("--algo", "her", "--out", out, "--resume", "--seed", 3, "--steps", 300) == 0
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--seed", 3, "--steps", 300) == 0
     assert capsys.readouterr().err.startswith(f"resuming {out} at cycle 2 (200 steps")
     assert load_file(out / "checkpoint.pt")["steps"] == 300
 
 
 def test_a_resumed_run_says_so_first_and_accumulates_steps_and_time(tmp_path, capsys):
     out = tmp_path / "run"
-    assert train("--algo", "her", "--out", out, *TINY_HER) == 0
+    assert train("--algo", "her", "--run-dir", out, *TINY_HER) == 0
     first = load_file(out / "checkpoint.pt")
     capsys.readouterr()
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 300) == 0
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 300) == 0
     err = capsys.readouterr().err
     assert err.splitlines()[0].startswith(f"resuming {out} at cycle 2 (200 steps")
     assert "100 steps left of 300" in err.splitlines()[0]
@@ -125,15 +125,15 @@ def test_export_with_max_snapshots_chooses_among_that_many_snapshots(her_run, tm
 
 def test_resume_keeps_the_runs_time_limit_unless_given_a_new_one(tmp_path, capsys):
     out = tmp_path / "run"
-    assert train("--algo", "her", "--out", out, *TINY_HER, "--max-minutes", 0.0001) == 0
+    assert train("--algo", "her", "--run-dir", out, *TINY_HER, "--max-minutes", 0.0001) == 0
     first = load_file(out / "checkpoint.pt")
     assert first["steps"] < 200               # stopped by the limit after its first cycle
     capsys.readouterr()
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 200) == 0
     err = capsys.readouterr().err
     assert "or until 0:00:00 of training" in err.splitlines()[0]
     assert load_file(out / "checkpoint.pt")["steps"] == first["steps"]    # not one more
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200,
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 200,
                  "--max-minutes", 10) == 0      # a new limit is kept from then on
     assert load_file(out / "checkpoint.pt")["steps"] == 200
     assert load_file(out / "checkpoint.pt")["settings"]["max_minutes"] == 10
@@ -147,13 +147,13 @@ def test_the_first_checkpoint_is_written_before_the_first_round(tmp_path, monkey
 
     monkeypatch.setattr(loop.EliteRun, "round", killed)
     out = tmp_path / "run"
-    assert train("--algo", "elite", "--out", out, *TINY_ELITE, "--iterations", 3) == 130
+    assert train("--algo", "elite", "--run-dir", out, *TINY_ELITE, "--iterations", 3) == 130
     err = capsys.readouterr().err
     assert "stopped: interrupted at 0 steps" in err and "--resume" in err
     assert "Traceback" not in err
     assert load_file(out / "checkpoint.pt")["steps"] == 0
     monkeypatch.undo()
-    assert train("--algo", "elite", "--out", out, "--resume", "--iterations", 1) == 0
+    assert train("--algo", "elite", "--run-dir", out, "--resume", "--iterations", 1) == 0
     assert load_file(out / "checkpoint.pt")["agent"]["iteration"] == 1
 
 
@@ -169,7 +169,7 @@ def test_ctrl_c_saves_and_exits_130_without_a_traceback(tmp_path, monkeypatch, c
 
     monkeypatch.setattr(loop.EliteRun, "round", interrupted_second)
     out = tmp_path / "run"
-    assert train("--algo", "elite", "--out", out, *TINY_ELITE, "--iterations", 3) == 130
+    assert train("--algo", "elite", "--run-dir", out, *TINY_ELITE, "--iterations", 3) == 130
     err = capsys.readouterr().err
     assert "stopped: interrupted at 80 steps" in err and "Traceback" not in err
     assert load_file(out / "checkpoint.pt")["agent"]["iteration"] == 1
@@ -187,12 +187,12 @@ def test_the_collector_ignores_ctrl_c_so_only_the_trainer_reports_it():
 
 def test_leftover_temporary_files_are_removed_on_start(tmp_path, capsys):
     out = tmp_path / "run"
-    assert train("--algo", "elite", "--out", out, *TINY_ELITE, "--iterations", 1) == 0
+    assert train("--algo", "elite", "--run-dir", out, *TINY_ELITE, "--iterations", 1) == 0
     leftovers = [out / "checkpoint.pt.abc123.tmp", out / "policy.pt.x.tmp", out / "eval.csv.tmp"]
     for path in leftovers:
         path.write_bytes(b"half a file")
     capsys.readouterr()
-    assert train("--algo", "elite", "--out", out, "--resume", "--iterations", 2) == 0
+    assert train("--algo", "elite", "--run-dir", out, "--resume", "--iterations", 2) == 0
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].startswith("resuming") and "removed 3 unfinished temporary file(s)" in lines[1]
     assert not any(path.exists() for path in leftovers)
@@ -205,7 +205,7 @@ def test_leftover_temporary_files_are_removed_on_start(tmp_path, capsys):
     ("elite", ["--eval-in-collector"]), ("elite", ["--no-buffer-chunks"]),
     ("elite", ["--relabel", "futureactual"])])
 def test_the_other_algorithms_options_are_refused(tmp_path, capsys, algo, wrong):
-    assert train("--algo", algo, "--out", tmp_path / "x", "--steps", 100, *wrong) == 2
+    assert train("--algo", algo, "--run-dir", tmp_path / "x", "--steps", 100, *wrong) == 2
     err = capsys.readouterr().err
     assert wrong[0] in err and f"not of --algo {algo}" in err
     assert not (tmp_path / "x").exists()
@@ -213,19 +213,19 @@ def test_the_other_algorithms_options_are_refused(tmp_path, capsys, algo, wrong)
 
 def test_training_into_the_package_data_is_refused(capsys):
     before = {p.name: p.stat().st_mtime_ns for p in SHIPPED.iterdir()}
-    assert train("--algo", "her", "--out", SHIPPED, "--steps", 100) == 2
+    assert train("--algo", "her", "--run-dir", SHIPPED, "--steps", 100) == 2
     err = capsys.readouterr().err
     assert "inside the rlcourse package" in err and "fetchslide-export" in err
-    assert train("--algo", "elite", "--out", SHIPPED / "sub", "--iterations", 1) == 2
+    assert train("--algo", "elite", "--run-dir", SHIPPED / "sub", "--iterations", 1) == 2
     assert {p.name: p.stat().st_mtime_ns for p in SHIPPED.iterdir()} == before
 
 
 def test_a_checkpoint_that_is_a_folder_gets_the_same_answer_both_ways(tmp_path, capsys):
     out = tmp_path / "run"
     (out / "checkpoint.pt").mkdir(parents=True)
-    assert train("--algo", "her", "--out", out, *TINY_HER) == 2
+    assert train("--algo", "her", "--run-dir", out, *TINY_HER) == 2
     fresh = capsys.readouterr().err
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 100) == 2
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 100) == 2
     resumed = capsys.readouterr().err
     for err in (fresh, resumed):
         assert "checkpoint.pt is a folder" in err
@@ -243,7 +243,7 @@ def test_a_checkpoint_that_is_a_folder_gets_the_same_answer_both_ways(tmp_path, 
 ], ids=["steps-0", "her-iterations", "resume-nothing", "gamma-1.5", "threads-0",
         "steps-and-iterations"])
 def test_a_bad_option_is_refused_with_a_message_naming_it(tmp_path, capsys, words, message):
-    assert train(*words, "--out", tmp_path / "run") == 2
+    assert train(*words, "--run-dir", tmp_path / "run") == 2
     assert message in capsys.readouterr().err
 
 
@@ -252,14 +252,14 @@ def test_resuming_from_a_truncated_checkpoint_is_refused_and_leaves_it_as_it_was
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "checkpoint.pt").write_bytes(b"\x80\x04truncated")
-    assert train("--algo", "her", "--out", broken, "--steps", 10, "--resume") == 2
+    assert train("--algo", "her", "--run-dir", broken, "--steps", 10, "--resume") == 2
     assert "cannot read" in capsys.readouterr().err
     assert (broken / "checkpoint.pt").read_bytes() == b"\x80\x04truncated"
 
 
 def test_an_out_that_is_a_file_is_refused(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
-    assert train("--algo", "her", "--out", tmp_path / "file", "--steps", 10) == 2
+    assert train("--algo", "her", "--run-dir", tmp_path / "file", "--steps", 10) == 2
     assert "is a file" in capsys.readouterr().err
 
 
@@ -277,11 +277,11 @@ def test_the_collector_dying_saves_and_says_how_to_resume(tmp_path, capsys, monk
 
     monkeypatch.setattr(collect, "make_collector", lambda workers, n: Dies(n))
     out = tmp_path / "run"
-    assert train("--algo", "her", "--out", out, *TINY_HER) == 2
+    assert train("--algo", "her", "--run-dir", out, *TINY_HER) == 2
     assert "collecting process died at 100 steps" in capsys.readouterr().err
     assert load_file(out / "checkpoint.pt")["steps"] == 100
     monkeypatch.undo()
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 200) == 0
     assert load_file(out / "checkpoint.pt")["steps"] == 200
 
 
@@ -296,7 +296,7 @@ def test_elite_defaults_are_the_student_reports():
             c.buffer_size, c.buffer_drop) == (200, 100, 50, 0.3, 100, 20)
     parser = argparse.ArgumentParser()
     options.add_arguments(parser)
-    args = parser.parse_args(["--algo", "elite", "--out", "/tmp/x"])
+    args = parser.parse_args(["--algo", "elite", "--run-dir", "/tmp/x"])
     assert loop.EliteRun.__init__ is not None and options.DEFAULT_ITERATIONS == 400
     assert args.steps is None and args.iterations is None     # the budget: 400 x 100 x 200
 
@@ -326,15 +326,15 @@ def straight_elite_run(tmp_path_factory):
     straight = tmp_path_factory.mktemp("elite") / "straight"
     with pytest.MonkeyPatch.context() as monkeypatch:
         _every_trajectory_elite(monkeypatch)
-        assert train(*ELITE_WORDS, "--out", straight, "--iterations", 4) == 0
+        assert train(*ELITE_WORDS, "--run-dir", straight, "--iterations", 4) == 0
     return straight
 
 
 def test_an_elite_run_resumed_halfway_is_the_same_run(straight_elite_run, tmp_path, monkeypatch):
     _every_trajectory_elite(monkeypatch)
     pieces = tmp_path / "pieces"
-    assert train(*ELITE_WORDS, "--out", pieces, "--iterations", 2) == 0
-    assert train("--algo", "elite", "--out", pieces, "--resume", "--iterations", 4) == 0
+    assert train(*ELITE_WORDS, "--run-dir", pieces, "--iterations", 2) == 0
+    assert train("--algo", "elite", "--run-dir", pieces, "--resume", "--iterations", 4) == 0
     assert iteration_rows(pieces) == iteration_rows(straight_elite_run)
     a = load_file(straight_elite_run / "checkpoint.pt")["agent"]
     b = load_file(pieces / "checkpoint.pt")["agent"]
@@ -346,9 +346,9 @@ def test_forget_on_resume_drops_the_buffer_and_adam_and_is_recorded(straight_eli
                                                                     tmp_path, monkeypatch):
     _every_trajectory_elite(monkeypatch)
     forgot = tmp_path / "forgot"
-    assert train(*ELITE_WORDS, "--out", forgot, "--iterations", 2) == 0
+    assert train(*ELITE_WORDS, "--run-dir", forgot, "--iterations", 2) == 0
     kept_before = len(load_file(forgot / "checkpoint.pt")["agent"]["buffer"]["items"])
-    assert train("--algo", "elite", "--out", forgot, "--resume", "--forget-on-resume",
+    assert train("--algo", "elite", "--run-dir", forgot, "--resume", "--forget-on-resume",
                  "--iterations", 3) == 0
     state = load_file(forgot / "checkpoint.pt")
     after = iteration_rows(forgot)[2]
@@ -363,7 +363,7 @@ def test_export_command_publishes_an_elite_runs_record_from_its_checkpoint(tmp_p
     import json
 
     run = tmp_path / "elite"
-    assert train("--algo", "elite", "--out", run, *TINY_ELITE, "--iterations", 2) == 0
+    assert train("--algo", "elite", "--run-dir", run, *TINY_ELITE, "--iterations", 2) == 0
     dest = tmp_path / "data"
     assert main(["train", "fetchslide-export", str(run), "--out", str(dest), "--name",
                  "report"]) == 0
@@ -380,7 +380,7 @@ def test_export_command_publishes_an_elite_runs_record_from_its_checkpoint(tmp_p
 
 def test_her_arms_are_options_that_a_resume_keeps(tmp_path, capsys):
     out = tmp_path / "arm"
-    words = ["--algo", "her", "--out", out, "--workers", 0, "--eval-every", 100,
+    words = ["--algo", "her", "--run-dir", out, "--workers", 0, "--eval-every", 100,
              "--eval-episodes", 1, "--batch-size", 8, "--updates-per-cycle", 1,
              "--buffer-episodes", 4]
     assert train(*words, "--steps", 100, "--actor-delay", 2, "--relabel", "futureactual",
@@ -391,10 +391,10 @@ def test_her_arms_are_options_that_a_resume_keeps(tmp_path, capsys):
     argv = state["commands"][0]["argv"]
     assert {(argv[i], argv[i + 1]) for i in range(len(argv) - 1)} >= {
         ("--actor-delay", "2"), ("--relabel", "futureactual"), ("--gamma", "0.95")}
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200,
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 200,
                  "--actor-delay", 3) == 2
     assert "--actor-delay 3 (checkpoint: 2)" in capsys.readouterr().err
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 200) == 0
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 200) == 0
     assert load_file(out / "checkpoint.pt")["steps"] == 200
 
 
@@ -572,13 +572,13 @@ def test_the_generated_options_are_checked_and_recorded(tmp_path, capsys):
                            (["--future-warmup", -1], "--future-warmup must be 0 or more"),
                            (["--relabel", "final"], "invalid choice: 'final'"),
                            (["--td3"], "unrecognized arguments: --td3")]:
-        assert train("--algo", "her", "--out", tmp_path / "x", "--steps", 100, *words) == 2
+        assert train("--algo", "her", "--run-dir", tmp_path / "x", "--steps", 100, *words) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
     from rlcourse_machinery.cli import build_parser
     from rlcourse_machinery.train._fetchslide import options
 
-    words = ["train", "fetchslide", "--algo", "her", "--steps", "100", "--out", "/tmp/r",
+    words = ["train", "fetchslide", "--algo", "her", "--steps", "100", "--run-dir", "/tmp/r",
              "--workers", "0", "--eval-in-collector", "--no-buffer-chunks", "--hidden", "64",
              "--actor-delay", "2", "--noise-eps", "0.1"]
     args = build_parser(words).parse_args(words)
@@ -611,7 +611,7 @@ def test_a_checkpoint_of_the_earlier_trainer_resumes_unless_it_used_a_removed_op
     old = tmp_path / "old"
     shutil.copytree(her_run, old)
     old_checkpoint(old)
-    assert train("--algo", "her", "--out", old, "--resume", "--steps", 300) == 0
+    assert train("--algo", "her", "--run-dir", old, "--resume", "--steps", 300) == 0
     state = load_file(old / "checkpoint.pt")
     assert state["steps"] == 300 and "td3" not in state["config"]
     assert state["agent"]["buffer"]["stored"] == 6
@@ -620,7 +620,7 @@ def test_a_checkpoint_of_the_earlier_trainer_resumes_unless_it_used_a_removed_op
     old_checkpoint(td3, td3=True)
     before = (td3 / "checkpoint.pt").read_bytes()
     capsys.readouterr()
-    assert train("--algo", "her", "--out", td3, "--resume", "--steps", 300) == 2
+    assert train("--algo", "her", "--run-dir", td3, "--resume", "--steps", 300) == 2
     err = capsys.readouterr().err
     assert "was trained with td3=True" in err and "removed" in err
     assert (td3 / "checkpoint.pt").read_bytes() == before
@@ -639,8 +639,8 @@ def test_evaluating_in_the_collector_logs_the_same_rows_as_evaluating_inline(tmp
              "--eval-episodes", 12, "--batch-size", 16, "--updates-per-cycle", 2,
              "--buffer-episodes", 10]
     inline, collector = tmp_path / "inline", tmp_path / "collector"
-    assert train(*words, "--out", inline) == 0
-    assert train(*words, "--out", collector, "--eval-in-collector") == 0
+    assert train(*words, "--run-dir", inline) == 0
+    assert train(*words, "--run-dir", collector, "--eval-in-collector") == 0
     assert [r["steps"] for r in eval_rows(inline)] == ["100", "200", "300"]
     assert eval_rows(collector) == eval_rows(inline)
     # the snapshots hold the weights each evaluation was asked for
@@ -691,8 +691,8 @@ def test_chunked_checkpoints_restore_the_same_buffer_as_whole_ones(tmp_path):
     import shutil
 
     full, chunked = tmp_path / "full", tmp_path / "chunked"
-    assert train(*CHUNKED, "--steps", 400, "--out", full) == 0
-    assert train(*CHUNKED, "--steps", 400, "--out", chunked, "--buffer-chunks") == 0
+    assert train(*CHUNKED, "--steps", 400, "--run-dir", full) == 0
+    assert train(*CHUNKED, "--steps", 400, "--run-dir", chunked, "--buffer-chunks") == 0
     # 8 episodes through a ring of 3: the chunk files still needed, and only those
     manifest = load_file(chunked / "checkpoint.pt")["agent"]["buffer_chunks"]
     assert (manifest["stored"], manifest["size"], manifest["next"]) == (8, 3, 2)
@@ -704,20 +704,20 @@ def test_chunked_checkpoints_restore_the_same_buffer_as_whole_ones(tmp_path):
     # the old format (the whole buffer in checkpoint.pt) resumes, also into chunks
     converted = tmp_path / "converted"
     shutil.copytree(full, converted)
-    assert train("--algo", "her", "--out", full, "--resume", "--steps", 600) == 0
-    assert train("--algo", "her", "--out", converted, "--resume", "--steps", 600,
+    assert train("--algo", "her", "--run-dir", full, "--resume", "--steps", 600) == 0
+    assert train("--algo", "her", "--run-dir", converted, "--resume", "--steps", 600,
                  "--buffer-chunks") == 0
     # a kill after a chunk was written but before the checkpoint naming it: the chunk is
     # not read (a half-written one is never there: chunks are renamed into place complete)
     (chunked / "buffer" / "episodes_0000000008.pt").write_bytes(b"not the checkpoint's")
     (chunked / "buffer" / "episodes_0000000008.pt.x1.tmp").write_bytes(b"half a chunk")
-    assert train("--algo", "her", "--out", chunked, "--resume", "--steps", 600) == 0
+    assert train("--algo", "her", "--run-dir", chunked, "--resume", "--steps", 600) == 0
     assert load_file(chunked / "checkpoint.pt")["settings"]["buffer_chunks"] is True
     assert_same_runs(full, chunked)
     assert_same_runs(full, converted)
     assert not list((chunked / "buffer").glob("*.tmp"))
     # and back: --no-buffer-chunks puts the whole buffer into the checkpoint again
-    assert train("--algo", "her", "--out", converted, "--resume", "--steps", 700,
+    assert train("--algo", "her", "--run-dir", converted, "--resume", "--steps", 700,
                  "--no-buffer-chunks") == 0
     assert "buffer" in load_file(converted / "checkpoint.pt")["agent"]
     assert not list((converted / "buffer").iterdir())
@@ -725,10 +725,10 @@ def test_chunked_checkpoints_restore_the_same_buffer_as_whole_ones(tmp_path):
 
 def test_a_missing_chunk_is_named_when_resuming(tmp_path, capsys):
     out = tmp_path / "run"
-    assert train(*CHUNKED, "--steps", 200, "--out", out, "--buffer-chunks") == 0
+    assert train(*CHUNKED, "--steps", 200, "--run-dir", out, "--buffer-chunks") == 0
     (out / "buffer" / "episodes_0000000002.pt").unlink()
     capsys.readouterr()
-    assert train("--algo", "her", "--out", out, "--resume", "--steps", 300) == 2
+    assert train("--algo", "her", "--run-dir", out, "--resume", "--steps", 300) == 2
     assert "episodes_0000000002.pt is missing" in capsys.readouterr().err
 
 

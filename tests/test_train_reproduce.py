@@ -316,7 +316,7 @@ def test_the_shipped_elite_runs_first_iteration_reproduces(tmp_path):
     from rlcourse_machinery.cli import main
 
     assert main(["train", "fetchslide", "--algo", "elite", "--iterations", "1",
-                 "--out", str(tmp_path / "run")]) == 0
+                 "--run-dir", str(tmp_path / "run")]) == 0
     with open(tmp_path / "run" / "iterations.csv") as file:
         got = next(csv.DictReader(file))
     for name in ("elite_report", "elite_sorted"):
@@ -345,7 +345,8 @@ def test_the_shipped_her_runs_first_evaluation_reproduces(tmp_path):
     assert set(words) - {"--algo", "--steps", "--out", "--max-minutes"} <= {
         "--eval-every", "--episodes-per-cycle", "--gamma", "--batch-size", "--updates-per-cycle"}
     assert words["--eval-every"] == "25000"
-    words.update({"--steps": "25000", "--out": str(tmp_path / "run")})
+    words.pop("--out")              # the run folder's option before it was named --run-dir
+    words.update({"--steps": "25000", "--run-dir": str(tmp_path / "run")})
     words.pop("--max-minutes", None)
     assert main(["train", "fetchslide", *[w for pair in words.items() for w in pair]]) == 0
     with open(tmp_path / "run" / "eval.csv") as file:

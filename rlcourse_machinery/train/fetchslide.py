@@ -1,8 +1,8 @@
 """``rlcourse train fetchslide``: train a FetchSlide policy with DDPG+HER or the student
 report's elite method.
 
-    rlcourse train fetchslide --algo her --steps 1000000 --out /work/runs/her [--resume]
-    rlcourse train fetchslide --algo elite --out /work/runs/elite [--resume]
+    rlcourse train fetchslide --algo her --steps 1000000 --run-dir runs/her [--resume]
+    rlcourse train fetchslide --algo elite --run-dir runs/elite [--resume]
 
 The elite method's defaults are the student report's settings (T = 200 steps per
 trajectory, D = 100 trajectories per iteration, 400 iterations, random actions for the

@@ -65,8 +65,8 @@ def add_arguments(parser):
     parser.add_argument("--steps", type=int, default=None, metavar="N",
                         help="total environment steps of the run (resumed runs included); "
                         "required for her; elite: default --iterations")
-    parser.add_argument("--out", required=True, metavar="DIR",
-                        help="run folder (outside the package): checkpoint.pt, eval.csv, "
+    parser.add_argument("--run-dir", required=True, metavar="DIR",
+                        help="the run's folder (outside the package): checkpoint.pt, eval.csv, "
                         "policy.pt, best_policy.pt, snapshots/ (her), iterations.csv (elite)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run whose checkpoint is in DIR")
@@ -160,10 +160,10 @@ def validate(args):
             raise UsageError(f"{flag(name)} {message}, got {value}")
     if getattr(args, "forget_on_resume", False) and not args.resume:
         raise UsageError("--forget-on-resume only applies with --resume")
-    out = Path(args.out)
+    out = Path(args.run_dir)
     check_not_package(out)
     if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file, not a folder")
+        raise UsageError(f"--run-dir {out} is a file, not a folder")
     return out
 
 
@@ -174,8 +174,8 @@ def check_not_package(out):
     package = Path(rlcourse.__file__).resolve().parent
     target = Path(out).resolve()
     if target == package or package in target.parents:
-        raise UsageError(f"--out {out} lies inside the rlcourse package ({package}); train "
-                         "into a folder outside it (say /work/runs/NAME), then publish the "
+        raise UsageError(f"--run-dir {out} lies inside the rlcourse package ({package}); train "
+                         "into a folder outside it (say runs/NAME), then publish the "
                          "result with `rlcourse train fetchslide-export RUN --out "
                          "rlcourse/data/fetchslide`")
 
@@ -185,7 +185,7 @@ def command_line(args):
     words = ["rlcourse", "train", "fetchslide", "--algo", args.algo]
     if args.steps is not None:
         words += ["--steps", str(args.steps)]
-    words += ["--out", str(args.out)]
+    words += ["--run-dir", str(args.run_dir)]
     if args.resume:
         words.append("--resume")
     her = her_options() if args.algo == "her" else ()

@@ -52,15 +52,15 @@ def check_fresh(out):
     checkpoint = out / CHECKPOINT
     if checkpoint.is_dir():
         raise UsageError(f"{checkpoint} is a folder, not a checkpoint: this is not a run "
-                         "folder to train into; choose a new --out folder (nothing was "
+                         "folder to train into; choose a new --run-dir folder (nothing was "
                          "touched)")
     found = [name for name in RUN_FILES if (out / name).exists()]
     if checkpoint.is_file():
         raise UsageError(f"{checkpoint} exists: continue that run with --resume, or choose "
-                         "a new --out folder (nothing was overwritten)")
+                         "a new --run-dir folder (nothing was overwritten)")
     if found:
         raise UsageError(f"{out} holds another run's files ({', '.join(found)}) but no "
-                         "checkpoint to resume: choose a new --out folder, or move those "
+                         "checkpoint to resume: choose a new --run-dir folder, or move those "
                          "files away first (nothing was overwritten)")
 
 
@@ -74,7 +74,7 @@ def load_run(out, algo):
                          "run to resume here (nothing in it was touched)")
     if not path.is_file():
         raise UsageError(f"--resume: no checkpoint at {path}; start a fresh run without "
-                         "--resume, or point --out at the run folder")
+                         "--resume, or point --run-dir at the run folder")
     state = load_file(path, required=("kind", "algo", "config", "agent", "steps"))
     if state["kind"] != KIND:
         raise UsageError(f"{path} is not a FetchSlide training checkpoint (kind "
