@@ -322,3 +322,15 @@ def test_an_unfinished_blank_names_itself_in_a_later_cell():
     assert "Finish its blank first (the cell that starts `def epsilon_greedy(Q, epsilon, " \
            "rng):`)" in done.stdout
     assert "Traceback" not in done.stdout
+
+
+def test_messages_write_every_kind_of_value_as_a_student_would():
+    import numpy as np
+
+    from rlcourse_machinery.grading.core import number, numbers
+
+    cases = [(None, "None"), (True, "True"), (np.bool_(False), "False"), (np.float64(-0.0), "0"),
+             (3.0, "3"), (np.int64(4), "4"), (0.1234567, "0.123457"), (1e-12, "0"),
+             (float("nan"), "nan"), (float("inf"), "inf"), (-np.inf, "-inf"), ("a", "'a'")]
+    assert [number(value) for value, _ in cases] == [text for _, text in cases]
+    assert numbers([1, 0.5, np.nan, -np.inf]) == "[1, 0.5, nan, -inf]"

@@ -63,17 +63,31 @@ def clean_message(text: str) -> str:
 
 
 def number(x) -> str:
-    """A number as a student writes it: ``0.5``, ``3``, ``-1.25e-07``; never ``-0`` (and
-    below 5e-10 in size, ``0``)."""
+    """A value as a student writes it, for every message of the checks: ``0.5``, ``3``,
+    ``-1.25e-07``, ``True``, ``None``, ``nan``, ``inf``; never ``np.float64(..)`` or ``-0``
+    (and below 5e-10 in size, ``0``); anything else as its repr."""
+    if isinstance(x, str):
+        return clean_message(repr(x))
+    if x is None or isinstance(x, bool) or type(x).__name__ in ("bool", "bool_"):
+        return str(bool(x)) if x is not None else "None"      # numpy's bool too
     try:
         value = float(x)
     except (TypeError, ValueError):
         return clean_message(repr(x))
+    if value != value or value in (float("inf"), float("-inf")):
+        return str(value)                   # nan, inf, -inf
     if abs(value) < 5e-10:  # rounding noise of a sum that should be 0: no "-1e-17"
         return "0"
     if value == int(value) and abs(value) < 1e15:
         return str(int(value))
     return f"{value:.6g}"
+
+
+def numbers(values) -> str:
+    """A short list of numbers: ``[0.5, 1, -2.25]``."""
+    import numpy as np
+
+    return "[" + ", ".join(number(v) for v in np.asarray(values, dtype=float).ravel()) + "]"
 
 
 def expect(condition, message):
@@ -350,7 +364,7 @@ class Check:
                 return _outcome(False, not_implemented_message(self.problem), "student")
             where = student_where(info)
             return _outcome(False, f"your code raised {info.get('type')}: "
-                            f"{_first_line(info.get('message'))}{where}", "student")
+                            f"{first_line(info.get('message'))}{where}", "student")
         except CheckFailed as failure:
             return _outcome(False, clean_message(str(failure)), "student")
         except NotImplementedError as error:
@@ -364,20 +378,21 @@ class Check:
                 return self._own_error(error)
             where = f" ({describe_cell(frame.filename, frame.lineno)})"
             return _outcome(False, f"your code raised {type(error).__name__}: "
-                            f"{_first_line(str(error))}{where}", "student")
+                            f"{first_line(str(error))}{where}", "student")
         return _outcome(True, "passed", None)
 
     def _own_error(self, error):
         frames = traceback.extract_tb(error.__traceback__)
         line = f" at `{frames[-1].line}`" if frames and frames[-1].line else ""
         return _outcome(False, f"this check could not finish: its own code raised "
-                        f"{type(error).__name__}: {_first_line(str(error))}{line}. This is "
+                        f"{type(error).__name__}: {first_line(str(error))}{line}. This is "
                         "not an error in your code, but what your function returned may not "
                         "be what the exercise asks for (a type, a shape, a tensor without a "
                         "gradient); if it is, tell your instructor", "check")
 
 
-def _first_line(text, limit=300):
+def first_line(text, limit=300):
+    """The first line of `text`, cleaned for a message, cut at `limit` characters."""
     text = clean_message(str(text or "")).strip()
     line = text.splitlines()[0] if text else ""
     return line if len(line) <= limit else line[:limit] + "..."

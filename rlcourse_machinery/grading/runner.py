@@ -33,7 +33,7 @@ import nbformat
 from rlcourse_machinery.grading import analysis, sandbox
 from rlcourse_machinery.grading import sandbox as sandbox_module   # `sandbox` is also an argument below
 from rlcourse_machinery.grading import exercises as known_exercises
-from rlcourse_machinery.grading.core import clean_message
+from rlcourse_machinery.grading.core import clean_message, first_line
 from rlcourse_machinery.grading.protocol import ProtocolError, StudentError, StudentGone, StudentTimeout
 
 ENDED = (StudentGone, StudentTimeout, ProtocolError)   # the student process is done for
@@ -298,7 +298,7 @@ def _run_checks(session, checks, report, library):
             except StudentError as error:
                 objects[problem] = f"the notebook's `{problem.split('.', 1)[1]}` could not be " \
                                    f"sent to the grader ({type(error).__name__}: " \
-                                   f"{_first_line(error)}): does the notebook change numpy or " \
+                                   f"{first_line(error)}): does the notebook change numpy or " \
                                    "the modules it imported?"
         found = objects[problem]
         if isinstance(found, str):
@@ -402,7 +402,7 @@ class _Session:
             if isinstance(error, dict):
                 self.cell_errors.append({
                     "index": index, "type": str(error.get("type", "Error"))[:60],
-                    "message": _first_line(error.get("message", "")),
+                    "message": first_line(error.get("message", "")),
                     "errno": error.get("errno") if isinstance(error.get("errno"), int) else None,
                     "cell": error.get("cell"), "line": error.get("line")})
         self.where = "while running the checks"
@@ -463,12 +463,6 @@ def _seconds(value):
     if type(value) not in (int, float) or not 0 <= value < 1e7:
         return 0.0
     return float(value)
-
-
-def _first_line(text, limit=200):
-    text = clean_message(str(text or "")).strip()
-    line = text.splitlines()[0] if text else ""
-    return line if len(line) <= limit else line[:limit] + "..."
 
 
 # --- a batch ---------------------------------------------------------------------------------

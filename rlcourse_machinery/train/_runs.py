@@ -262,10 +262,11 @@ class Run:
                 elif isinstance(content, Path):
                     content = content.read_bytes()
                 sidecar = self._sidecar(target, {**entry, **({"keys": keys} if keys else {})})
-                for path, data in ((target, content), (Path(str(target) + SUFFIX), sidecar)):
+                for path, payload in ((target, content), (Path(str(target) + SUFFIX), sidecar)):
                     path.parent.mkdir(parents=True, exist_ok=True)
                     temporary = _temporary(path)
-                    temporary.write_bytes(data.encode() if isinstance(data, str) else data)
+                    temporary.write_bytes(payload.encode() if isinstance(payload, str)
+                                          else payload)
                     staged.append((temporary, path))
             for temporary, path in staged:
                 os.replace(temporary, path)

@@ -5,19 +5,12 @@ pair "network, list" of exercises 08-11) and the greedy CartPole evaluation that
 
 import numpy as np
 
-from rlcourse_machinery.grading.core import expect
-
-
-def plain_number(x):
-    """A number as the student would write it: no numpy type names, no -0."""
-    x = float(x) + 0.0
-    return f"{x:.6g}" if x != 0 else "0"
+from rlcourse_machinery.grading.core import expect, number
 
 
 def rounded_number(x):
-    """A plain number for a message: 4 decimals, no -0."""
-    x = round(float(x), 4)
-    return f"{x + 0.0:g}" if x != 0 else "0"
+    """A number for a message, rounded to 4 decimals (`number` writes it)."""
+    return number(round(float(x), 4))
 
 
 def expect_close_first(actual, expected, what, atol=1e-8, rtol=1e-6, index_name="state"):
@@ -34,8 +27,8 @@ def expect_close_first(actual, expected, what, atol=1e-8, rtol=1e-6, index_name=
     if bad.any():
         where = np.argwhere(bad)[:3]
         shown = "; ".join(f"{index_name} {', '.join(str(int(i)) for i in w)}: expected "
-                          f"{plain_number(expected[tuple(w)])}, got "
-                          f"{plain_number(actual[tuple(w)])}" for w in where)
+                          f"{number(expected[tuple(w)])}, got "
+                          f"{number(actual[tuple(w)])}" for w in where)
         more = f" (and {int(bad.sum()) - len(where)} more)" if bad.sum() > len(where) else ""
         expect(False, f"{what}: {shown}{more}")
 
@@ -45,14 +38,14 @@ def expect_stopped_by_theta(values, target, name, gamma, theta):
     v*, called `name`) but not on it: within gamma theta / (1 - gamma), not to 1e-6."""
     error = float(np.max(np.abs(np.asarray(values, dtype=float) - target)))
     bound = gamma * theta / (1 - gamma)
-    theta_, gamma_ = plain_number(theta), plain_number(gamma)
+    theta_, gamma_ = number(theta), number(gamma)
     expect(error > 1e-6, f"with theta = {theta_} and gamma = {gamma_} the sweeps should stop "
            f"as soon as no value changes by {theta_} or more, still some distance from "
-           f"{name}; your values equal {name} to {plain_number(error)}: does your loop stop "
+           f"{name}; your values equal {name} to {number(error)}: does your loop stop "
            "when the largest change of a sweep is below theta?")
     expect(error <= bound + 1e-9, f"with theta = {theta_} and gamma = {gamma_} the values at "
-           f"the stop are within gamma theta / (1 - gamma) = {plain_number(bound)} of {name}, "
-           f"but yours are {plain_number(error)} away: keep sweeping until the largest change "
+           f"the stop are within gamma theta / (1 - gamma) = {number(bound)} of {name}, "
+           f"but yours are {number(error)} away: keep sweeping until the largest change "
            "of a sweep is below theta")
 
 

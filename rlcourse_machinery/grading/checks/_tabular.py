@@ -17,33 +17,9 @@ number, list, numpy array or an environment made with ``gym.make``.
 
 import numpy as np
 
-from rlcourse_machinery.grading.core import expect
+from rlcourse_machinery.grading.core import expect, number, numbers  # noqa: F401  (shared)
 
 SHOW = 4  # mismatching entries quoted in a message
-
-
-def number(x) -> str:
-    """`x` as a student reads it: 0.75, -1.9, 3 (no np.float64(..), no -0.0)."""
-    if x is None:
-        return "None"
-    if isinstance(x, (bool, np.bool_)):
-        return str(bool(x))
-    try:
-        value = float(x)
-    except (TypeError, ValueError):
-        return repr(x)
-    if not np.isfinite(value):
-        return str(value)  # nan, inf, -inf
-    if value == 0.0:
-        value = 0.0
-    if value == int(value) and abs(value) < 1e15:
-        return str(int(value))
-    return f"{value:.6g}"
-
-
-def numbers(values) -> str:
-    """A short list of numbers: ``[0.5, 1, -2.25]``."""
-    return "[" + ", ".join(number(v) for v in np.asarray(values, dtype=float).ravel()) + "]"
 
 
 def as_array(got, what, shape=None):

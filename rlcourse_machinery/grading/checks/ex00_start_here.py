@@ -22,24 +22,13 @@ import math
 import gymnasium as gym
 import numpy as np
 
-from rlcourse_machinery.grading.core import Exercise, expect
+from rlcourse_machinery.grading.core import Exercise, expect, number
 from rlcourse_machinery.grading.fixtures import Fixture
 from rlcourse.mdp import from_gymnasium
 
 EXERCISE = Exercise("00_start_here", "The agent-environment loop")
 EXERCISE.library_equivalents("00.run_episode", "rlcourse.tabular.run_episode")
 EXERCISE.library_equivalents("00.random_agent", "rlcourse.tabular.run_episode")
-
-
-def _num(x):
-    """A number as the student would write it: no numpy type names, no -0."""
-    if isinstance(x, (bool, np.bool_)):
-        return str(bool(x))
-    try:
-        x = float(x) + 0.0
-    except (TypeError, ValueError):
-        return repr(x)
-    return f"{x:.6g}" if x != 0 else "0"
 
 
 # --- run_episode ------------------------------------------------------------------------------
@@ -85,7 +74,7 @@ def _steps_hint(make, policy, seed, result, expected, calls):
 
     if calls is not None and calls != steps and calls == length:
         return (f"your policy was asked {calls} times, once per step, but you returned steps "
-                f"= {_num(steps)}: count every env.step call")
+                f"= {number(steps)}: count every env.step call")
     if same(_reference(make(), policy, seed, stale=True)):
         return ("the policy must see the newest observation, the one env.step returned, not "
                 "the first")
@@ -98,7 +87,7 @@ def _steps_hint(make, policy, seed, result, expected, calls):
     if limit is not None and isinstance(steps, (int, np.integer)) and steps > limit:
         return f"the time limit is {limit} steps: stop when truncated is True too"
     if calls is not None and calls != steps:
-        return (f"your policy was asked {calls} times for {_num(steps)} steps: call it once "
+        return (f"your policy was asked {calls} times for {number(steps)} steps: call it once "
                 "per step, on the observation env.step just returned")
     return "reset with the seed, then step until terminated or truncated"
 
@@ -108,7 +97,7 @@ def _compare(run_episode, make, policy, seed, what):
     calls = policy.state.get("calls")
     expected = _reference(make(), policy, seed)
     expect(steps == expected[1],
-           f"{what}: the episode should last {expected[1]} steps, you counted {_num(steps)}; "
+           f"{what}: the episode should last {expected[1]} steps, you counted {number(steps)}; "
            + _steps_hint(make, policy, seed, (total, steps, terminated), expected, calls))
     hint = "add up the reward of every step"
     if abs(float(total) - (expected[0] - expected[4])) < 1e-9 and expected[4] != 0:
@@ -116,8 +105,8 @@ def _compare(run_episode, make, policy, seed, what):
     elif abs(float(total) - expected[4]) < 1e-9:
         hint = "you kept only the last reward: add them all up"
     expect(abs(float(total) - expected[0]) < 1e-9,
-           f"{what}: the total reward should be {_num(expected[0])}, you returned "
-           f"{_num(total)} ({hint})")
+           f"{what}: the total reward should be {number(expected[0])}, you returned "
+           f"{number(total)} ({hint})")
     if expected[2] and expected[3]:
         why = ("its last step hit a terminal state and the time limit at once (terminated=True, "
                "truncated=True): return terminated itself, not `not truncated`")
@@ -126,7 +115,7 @@ def _compare(run_episode, make, policy, seed, what):
     else:
         why = "it reached a terminal state (env.step returned terminated=True)"
     expect(isinstance(terminated, (bool, np.bool_)) and bool(terminated) == expected[2],
-           f"{what}: terminated should be {expected[2]}, you returned {_num(terminated)}; "
+           f"{what}: terminated should be {expected[2]}, you returned {number(terminated)}; "
            f"{why}")
 
 
@@ -279,7 +268,7 @@ def _within(got, mean, sd, episodes, what, name, hint):
     tolerance = 4.5 * sd / math.sqrt(episodes)
     expect(abs(got - mean) <= tolerance + 1e-12,
            f"{what}: the {name} of a random agent should be {mean:.4g} give or take "
-           f"{tolerance:.2g} (4.5 standard errors), yours is {_num(got)}; {hint}")
+           f"{tolerance:.2g} (4.5 standard errors), yours is {number(got)}; {hint}")
 
 
 @EXERCISE.check("00.random_agent", points=1)
@@ -289,13 +278,13 @@ def reports_the_four_numbers(random_agent):
     for key in ("terminated", "truncated"):
         expect(0 <= values[key] <= 1 and abs(values[key] * 20 - round(values[key] * 20)) < 1e-9,
                f"{what}: result[{key!r}] is the fraction of the 20 episodes that ended that "
-               f"way, a multiple of 1/20 between 0 and 1; got {_num(values[key])}")
+               f"way, a multiple of 1/20 between 0 and 1; got {number(values[key])}")
     expect(abs(values["terminated"] + values["truncated"] - 1) < 1e-9,
            f"{what}: every episode ends either terminated or truncated, so the two fractions "
-           f"add up to 1; yours are {_num(values['terminated'])} and "
-           f"{_num(values['truncated'])}")
+           f"add up to 1; yours are {number(values['terminated'])} and "
+           f"{number(values['truncated'])}")
     expect(1 <= values["mean_steps"] <= 10, f"{what}: episodes last 1 to 10 steps here, but "
-           f"your mean_steps is {_num(values['mean_steps'])}")
+           f"your mean_steps is {number(values['mean_steps'])}")
 
 
 def _seeded_run(env_id, limit, episodes, seed, kwargs=(), *, seeds=None, rng_per_episode=False,
@@ -363,7 +352,7 @@ def _check_exact(random_agent, env_id, limit, episodes, seed, kwargs=(), label="
             values, _seeded_run(env_id, limit, episodes, seed, kwargs, **kwargs_))),
             "one generator default_rng(seed), actions int(rng.integers(env.action_space.n)), "
             "episode i reset with seed + i")
-    shown = ", ".join(f"{key} {_num(exact[key])} (yours {_num(values[key])})" for key in differ)
+    shown = ", ".join(f"{key} {number(exact[key])} (yours {number(values[key])})" for key in differ)
     expect(False, f"{label}{what}: the stated seeds give exactly {shown}; {hint}")
 
 
@@ -394,7 +383,7 @@ def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
             "the time limit is truncated")
     expect(abs(values["terminated"] + values["truncated"] - 1) < 1e-9,
            f"{what}: terminated and truncated should add up to 1; yours are "
-           f"{_num(values['terminated'])} and {_num(values['truncated'])}")
+           f"{number(values['terminated'])} and {number(values['truncated'])}")
 
 
 def _check_mean(random_agent, env_id, limit, episodes, seed, kwargs, key, what_mean, hint):

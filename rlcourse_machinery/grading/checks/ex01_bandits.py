@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from rlcourse import bandits
-from rlcourse_machinery.grading.core import Exercise, expect, expect_close
+from rlcourse_machinery.grading.core import Exercise, expect, expect_close, number, numbers
 from rlcourse_machinery.grading.fixtures import Fixture
 
 EXERCISE = Exercise("01_bandits", "Multi-armed bandits")
@@ -42,15 +42,6 @@ EXERCISE.library_equivalents("01.thompson_step", "rlcourse.bandits.BernoulliThom
                              "rlcourse.bandits.ThompsonSamplingAgent.select_arm")
 EXERCISE.library_equivalents("01.run_testbed", "rlcourse.bandits.simulate",
                              "rlcourse.bandits.play")
-
-
-def _show(value):
-    """A value as the student would write it (3, not np.int64(3))."""
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float):
-        return f"{value + 0.0:.6g}"
-    return repr(value)
 
 
 def _state(rng):
@@ -72,7 +63,7 @@ def _expect_seeded(arms, seed, what, fix):
 
 def _as_arm(value, k, what):
     expect(isinstance(value, (int, np.integer)) and not isinstance(value, bool),
-           f"{what}: return the arm as a whole number (int), got {_show(value)} "
+           f"{what}: return the arm as a whole number (int), got {number(value)} "
            f"of type {type(value).__name__}")
     expect(0 <= value < k, f"{what}: arm {value} does not exist; arms are 0 .. {k - 1}")
     return int(value)
@@ -91,23 +82,19 @@ def _choices(epsilon_greedy, Q, epsilon, n, seed, what):
     return counts
 
 
-def _numbers(values):
-    return "[" + ", ".join(_show(float(v)) for v in values) + "]"
-
-
 @EXERCISE.check("01.epsilon_greedy", points=1)
 def picks_the_greedy_arm_when_epsilon_is_zero(epsilon_greedy):
     """with epsilon = 0 it always picks the arm with the largest estimate, even by a hair"""
     for Q in ([0.2, 1.5, -0.3, 0.9], [1e-7, 0.0, 0.0, 2e-7]):
         greedy = int(np.argmax(Q))
-        what = f"Q = {_numbers(Q)}, epsilon = 0"
+        what = f"Q = {numbers(Q)}, epsilon = 0"
         counts = _choices(epsilon_greedy, Q, 0.0, 30, 0, what)
         if counts[greedy] == 30:
             continue
         chosen = np.flatnonzero(counts).tolist()
         if Q[greedy] - np.partition(Q, -2)[-2] < 1e-6:
             hint = (f"arm {greedy}'s estimate is the largest, if only by "
-                    f"{_show(Q[greedy] - np.partition(Q, -2)[-2])}: only exactly equal "
+                    f"{number(Q[greedy] - np.partition(Q, -2)[-2])}: only exactly equal "
                     "estimates are tied (Q == Q.max()); noise added to Q reorders near-equal arms")
         elif len(chosen) == 1 and chosen[0] == int(np.argmin(Q)):
             hint = "that is the arm with the smallest estimate: greedy means the largest"
@@ -213,10 +200,10 @@ def _update(update_estimate, Q, N, action, reward, what):
         returned = update_estimate(Q, N, action, reward)
     bad = np.flatnonzero(~np.isfinite(Q))
     if bad.size:
-        hint = (f"N[{action}] was {_show(float(N_before[action]))} before this pull: count the "
+        hint = (f"N[{action}] was {number(float(N_before[action]))} before this pull: count the "
                 "pull first, then divide by the new N" if N_before[action] == 0 else
                 "the step size is 1 / N[action]")
-        expect(False, f"{what}: Q[{int(bad[0])}] became {_show(float(Q[bad[0]]))}; {hint}")
+        expect(False, f"{what}: Q[{int(bad[0])}] became {number(float(Q[bad[0]]))}; {hint}")
     if np.array_equal(Q, Q_before) and np.array_equal(N, N_before):
         hint = (" It returned new values instead: the function's return value is ignored."
                 if returned is not None else "")
@@ -243,15 +230,15 @@ def _update_hint(Q_old, N_old, Q, N, action, reward):
         return f"you also changed arm(s) {others}: only Q[{action}] and N[{action}] change"
     n = N_old[action] + 1
     if N[action] != n:
-        return (f"N[{action}] should count this pull: {_show(n)}, not {_show(float(N[action]))}")
+        return (f"N[{action}] should count this pull: {number(n)}, not {number(float(N[action]))}")
     if reward == Q_old[action]:
         return "the step size is 1 / N[action]"
     step = (Q[action] - Q_old[action]) / (reward - Q_old[action])
     if np.isfinite(step) and step > 0 and abs(1 / step - round(1 / step)) < 1e-6:
         return (f"your estimate moved 1/{round(1 / step)} of the way to the reward, but arm "
-                f"{action} has now been paid {_show(n)} time(s): the step size is "
+                f"{action} has now been paid {number(n)} time(s): the step size is "
                 f"1 / N[{action}], that arm's own count after this pull")
-    return (f"Q[{action}] should move 1/{_show(n)} of the way from {_show(float(Q_old[action]))} "
+    return (f"Q[{action}] should move 1/{number(n)} of the way from {number(float(Q_old[action]))} "
             f"to the reward (the step size 1 / N[{action}])")
 
 
@@ -262,17 +249,17 @@ def _check_sequence(update_estimate, k, pulls, what):
     done = []
     for action, reward in pulls:
         Q_old, N_old = Q.copy(), N.copy()
-        done.append(f"(arm {action}, {_show(reward)})")
+        done.append(f"(arm {action}, {number(reward)})")
         _update(update_estimate, Q, N, action, reward, f"{what}, arm {action}, reward "
-                f"{_show(reward)}")
+                f"{number(reward)}")
         N_ref[action] += 1
         Q_ref[action] += (reward - Q_ref[action]) / N_ref[action]
         if np.allclose(Q, Q_ref) and np.allclose(N, N_ref):
             continue
         shown = ", ".join(done[-4:])
         expect(False, f"{what}: after the pulls {'..., ' if len(done) > 4 else ''}{shown} "
-               f"Q should be {_numbers(Q_ref)} and N {_numbers(N_ref)}, but yours are "
-               f"{_numbers(Q)} and {_numbers(N)}; "
+               f"Q should be {numbers(Q_ref)} and N {numbers(N_ref)}, but yours are "
+               f"{numbers(Q)} and {numbers(N)}; "
                + _update_hint(Q_old, N_old, Q, N, action, reward))
 
 
@@ -329,7 +316,7 @@ def _expected_ucb(Q, N, t, c):
 
 def _check_ucb(ucb_scores, Q, N, t, c):
     Q, N = np.asarray(Q, dtype=float), np.asarray(N, dtype=float)
-    what = f"Q = {_numbers(np.round(Q, 3))}, N = {_numbers(N)}, t = {t}, c = {c:g}"
+    what = f"Q = {numbers(np.round(Q, 3))}, N = {numbers(N)}, t = {t}, c = {c:g}"
     Q_before, N_before = Q.copy(), N.copy()
     with np.errstate(all="ignore"):
         scores = np.asarray(ucb_scores(Q, N, t, c), dtype=float)
@@ -345,7 +332,7 @@ def _check_ucb(ucb_scores, Q, N, t, c):
               "explicitly)" if t == 1 else " (set untried arms, N = 0, to np.inf)"))
     expect(np.all(np.isposinf(scores[untried])),
            f"{what}: arms with N = 0 are untried and count as maximising: their score should "
-           f"be +inf (np.inf), got {_numbers(scores[untried])} (set them after computing the "
+           f"be +inf (np.inf), got {numbers(scores[untried])} (set them after computing the "
            "others; do not replace N = 0 by another count)")
     tried = ~untried
     if np.allclose(scores[tried], expected[tried], rtol=1e-6, atol=1e-8):
@@ -361,8 +348,8 @@ def _check_ucb(ucb_scores, Q, N, t, c):
     hint = next((text for values, text in alternatives
                  if values.shape == scores[tried].shape and np.allclose(values, scores[tried])),
                 "the score of a tried arm is Q + c * sqrt(ln t / N)")
-    expect(False, f"{what}: the tried arms' scores should be {_numbers(expected[tried])}, got "
-           f"{_numbers(scores[tried])}; {hint}")
+    expect(False, f"{what}: the tried arms' scores should be {numbers(expected[tried])}, got "
+           f"{numbers(scores[tried])}; {hint}")
 
 
 @EXERCISE.check("01.ucb_scores", points=1)
@@ -452,12 +439,12 @@ def counts_the_reward_of_the_chosen_arm(thompson_step):
         arm, returned = _step(thompson_step, alpha, beta, pull, np.random.default_rng(42), what)
         pulled = pull.state.get("log", [])
         if pulled and returned == pulled[-1] and arm == reward and arm != returned:
-            expect(False, f"{what}: you returned ({arm}, {_show(returned)}) and pulled arm "
+            expect(False, f"{what}: you returned ({arm}, {number(returned)}) and pulled arm "
                    f"{pulled[-1]}: return (arm, reward), in that order")
         expect(pulled == [arm], f"{what}: call pull(arm) exactly once with the arm you return; "
                f"you returned arm {arm} and pulled {pulled}")
         expect(returned == reward, f"{what}: return the reward pull gave ({reward}), "
-               f"got {_show(returned)}")
+               f"got {number(returned)}")
         expected_alpha, expected_beta = np.ones(4), np.ones(4)
         (expected_alpha if reward else expected_beta)[arm] += 1
         expect_close(alpha, expected_alpha, f"{what}: alpha after the step (in place: a "
@@ -499,9 +486,9 @@ def _check_draws(thompson_step, seed, count, what):
     hint = next((rules[rule] for rule in rules if fits[rule]),
                 "draw theta = rng.beta(alpha, beta) first (one per arm, in arm order), "
                 "then np.argmax(theta)")
-    expect(False, f"{what}: alpha = {_numbers(alpha)}, beta = {_numbers(beta)}, rng = "
+    expect(False, f"{what}: alpha = {numbers(alpha)}, beta = {numbers(beta)}, rng = "
            f"default_rng({step_seed}): rng.beta(alpha, beta) draws "
-           f"{_numbers(np.round(theta, 3))}, so arm {int(np.argmax(theta))}, but you chose "
+           f"{numbers(np.round(theta, 3))}, so arm {int(np.argmax(theta))}, but you chose "
            f"{arm}; {hint}")
 
 
@@ -603,7 +590,7 @@ def _testbed(run_testbed, q_star, agent, param, steps, seed, what):
            f"{what}: optimal_fraction[t] is the fraction of the {runs} runs whose arm at step "
            f"t was an optimal arm of that run's bandit (argmax of q_star[run]), so a "
            f"multiple of 1/{runs} between 0 and 1; got values such as "
-           f"{_show(float(optimal[np.argmax(np.abs(counts - np.round(counts)))]))}")
+           f"{number(float(optimal[np.argmax(np.abs(counts - np.round(counts)))]))}")
     return rewards, optimal
 
 
@@ -644,7 +631,7 @@ def _replay(run_testbed, agent, param, seed, count, steps, what):
         while q_row[0] == q_row[1]:
             q_row = gen.normal(size=2).round(2)
         run_seed = seed * 100 + i
-        call = (f"{what}: q_star = [{_show(q_row[0])}, {_show(q_row[1])}] (one bandit, "
+        call = (f"{what}: q_star = [{number(q_row[0])}, {number(q_row[1])}] (one bandit, "
                 f"runs = 1), {steps} steps, seed {run_seed}")
         rewards, optimal = _testbed(run_testbed, q_row[None, :].copy(), agent, param, steps,
                                     run_seed, call)
@@ -657,9 +644,9 @@ def _replay(run_testbed, agent, param, seed, count, steps, what):
                    "which a draw from N(q*, 1) never is: was this step played? (t = 1 .. "
                    "steps, every one recorded)")
             expect(reward != q_row[arm], f"{call}: at step {t} your reward is exactly "
-                   f"q_star[0, {arm}] = {_show(q_row[arm])}: record (and learn from) the reward "
+                   f"q_star[0, {arm}] = {number(q_row[arm])}: record (and learn from) the reward "
                    "drawn from N(q_star[run, arm], 1), not its mean")
-            state = f"at step t = {t}, N = {_numbers(N)}, Q = {_numbers(np.round(Q, 4))}"
+            state = f"at step t = {t}, N = {numbers(N)}, Q = {numbers(np.round(Q, 4))}"
             if agent == "ucb":
                 allowed = _ucb_allowed(Q, N, t, param)
                 if arm not in allowed:
@@ -671,7 +658,7 @@ def _replay(run_testbed, agent, param, seed, count, steps, what):
                     elif arm in _ucb_allowed(Q, N, t + 1, param):
                         hint = "your choice fits ln(t + 1): t is 1 at the first step"
                     expect(False, f"{call}: {state}, the scores Q + c sqrt(ln t / N) are "
-                           f"{_numbers(np.round(scores, 4))}, so arm {int(allowed[0])}, but "
+                           f"{numbers(np.round(scores, 4))}, so arm {int(allowed[0])}, but "
                            f"you pulled arm {arm}; {hint}")
             else:
                 allowed = np.flatnonzero(Q >= Q.max() - 1e-12)

@@ -24,13 +24,13 @@ import numpy as np
 from rlcourse import dp
 from rlcourse.envs.gridworld import sutton_barto_4x4
 from rlcourse_machinery.grading.checks._common import (expect_close_first, expect_stopped_by_theta,
-                                            plain_number)
+                                            number)
 from rlcourse_machinery.grading.core import Exercise, expect
 from rlcourse.mdp import TabularMDP
 
 EXERCISE = Exercise("02_mdps_and_bellman", "MDPs and Bellman equations")
 
-_num = plain_number
+_num = number
 _close = expect_close_first
 EXERCISE.library_equivalents("02.q_from_v", "rlcourse.dp.q_from_v")
 EXERCISE.library_equivalents("02.iterative_policy_evaluation",

@@ -32,13 +32,13 @@ from rlcourse import dp
 from rlcourse.envs import car_rental
 from rlcourse.envs.gridworld import sheet_3x3, sutton_barto_4x4
 from rlcourse_machinery.grading.checks._common import (expect_close_first, expect_stopped_by_theta,
-                                            plain_number)
+                                            number)
 from rlcourse_machinery.grading.core import CheckFailed, Exercise, expect
 from rlcourse.mdp import TabularMDP
 
 EXERCISE = Exercise("03_dynamic_programming", "Dynamic programming")
 
-_num = plain_number
+_num = number
 _close = expect_close_first
 EXERCISE.library_equivalents("03.bellman_optimality_backup", "rlcourse.dp.bellman_optimality_backup",
                              "rlcourse.dp.value_iteration")
