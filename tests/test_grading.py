@@ -149,6 +149,25 @@ def test_infinite_loop_times_out_and_the_batch_goes_on(tmp_path):
     assert second["score"] == second["max_score"] and second["error"] is None
 
 
+def test_a_function_that_never_returns_costs_only_its_own_checks(tmp_path):
+    """Each check has its own budget: an endless random_agent fails its checks, one by one,
+    and run_episode, defined in the same notebook, keeps all its points."""
+    endless = ("def random_agent(env, episodes, seed):\n"
+               "    while True:\n"
+               "        pass\n")
+    path = notebook(tmp_path, "00_start_here.ipynb", RUN_EPISODE, endless)
+    report = grade_one(path, timeout=100, check_timeout=2)
+    by_problem = {}
+    for item in report["checks"]:
+        by_problem.setdefault(item["problem"], []).append(item)
+    assert all(item["passed"] for item in by_problem["00.run_episode"]), report["checks"]
+    assert report["score"] == sum(item["points"] for item in by_problem["00.run_episode"])
+    endless_checks = by_problem["00.random_agent"]
+    assert all("did not finish within this check's 2 s" in item["message"]
+               for item in endless_checks), endless_checks
+    assert report["error"] is None
+
+
 @pytest.mark.parametrize("patch, what", [
     ("import numpy as np\nnp.allclose = lambda *a, **k: True", "numpy.allclose"),
     ("import rlcourse_machinery.grading.core as core\ncore.expect = lambda *a, **k: None", "expect"),

@@ -45,6 +45,9 @@ def add_arguments(p):
                    f"{os.cpu_count() or 1} here)")
     p.add_argument("--timeout", type=float, default=120.0, metavar="S",
                    help="seconds allowed per notebook, cells and checks (default 120)")
+    p.add_argument("--check-timeout", type=float, default=60.0, metavar="S",
+                   help="seconds allowed per check (default 60): a check that runs out fails "
+                   "alone, and the notebook is started again for the next one")
     p.add_argument("--memory", type=int, default=4096, metavar="MB",
                    help="memory of all of a notebook's processes together, in MB (default 4096)")
     p.add_argument("--processes", type=int, default=64, metavar="N",
@@ -107,11 +110,12 @@ def run(args):
     from rlcourse_machinery.grading import report as reporting
     from rlcourse_machinery.grading import runner
 
-    for name, minimum in (("timeout", 0), ("memory", 0), ("jobs", 0), ("processes", 1),
-                          ("disk", 0)):
+    for name, minimum in (("timeout", 0), ("check_timeout", 0), ("memory", 0), ("jobs", 0),
+                          ("processes", 1), ("disk", 0)):
         value = getattr(args, name)
         if not value > minimum:
-            raise UsageError(f"--{name} must be more than {minimum}, got {value}")
+            raise UsageError(f"--{name.replace('_', '-')} must be more than {minimum}, got "
+                             f"{value}")
     try:
         runner.sandbox.check_jobs(args.jobs)
     except ValueError as error:
@@ -186,7 +190,8 @@ def run(args):
 
     interrupted = False
     try:
-        runner.grade_many([p for p, _, _ in todo], timeout=args.timeout, memory_mb=args.memory,
+        runner.grade_many([p for p, _, _ in todo], timeout=args.timeout,
+                          check_timeout=args.check_timeout, memory_mb=args.memory,
                           sandbox=not args.no_sandbox, jobs=args.jobs, on_report=on_report,
                           processes=args.processes, disk_mb=args.disk)
     except KeyboardInterrupt:

@@ -34,7 +34,8 @@ from rlcourse_machinery.grading import analysis, sandbox
 from rlcourse_machinery.grading import sandbox as sandbox_module   # `sandbox` is also an argument below
 from rlcourse_machinery.grading import exercises as known_exercises
 from rlcourse_machinery.grading.core import clean_message, first_line
-from rlcourse_machinery.grading.protocol import ProtocolError, StudentError, StudentGone, StudentTimeout
+from rlcourse_machinery.grading.protocol import (ProtocolError, StudentError, StudentGone,
+                                                 StudentTimeout)
 
 ENDED = (StudentGone, StudentTimeout, ProtocolError)   # the student process is done for
 
@@ -197,9 +198,15 @@ def new_report(path, sandboxed, note):
             "cell_seconds": 0.0}
 
 
+CHECK_TIMEOUT_S = 60.0   # one check's budget: a function that loops forever costs only its own
+
+
 def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot=0,
-                   processes=64, disk_mb=256):
-    """The report of one submission (see `rlcourse_machinery.grading.report`)."""
+                   processes=64, disk_mb=256, check_timeout=CHECK_TIMEOUT_S):
+    """The report of one submission (see `rlcourse_machinery.grading.report`). `timeout`
+    bounds the whole notebook, `check_timeout` each check: a check that runs out of its
+    budget fails, the student process is started again (its cells rerun) and the next
+    check goes on."""
     start = time.perf_counter()
     note = None if sandbox_on else ("not sandboxed: --no-sandbox was given, so the notebook "
                                     "could read and change anything the grader's user can")
@@ -240,7 +247,7 @@ def grade_notebook(path, *, timeout=120.0, memory_mb=4096, sandbox_on=True, slot
     try:
         failure = session.run_cells()
         if failure is None:
-            failure = _run_checks(session, checks, report, library)
+            failure = _run_checks(session, checks, report, library, check_timeout)
             report["student_cpu_s"] = session.student_cpu()
     finally:
         session.close()
@@ -276,11 +283,13 @@ def _done(report, start):
     return report
 
 
-def _run_checks(session, checks, report, library):
-    """Run every check; return an error for the report when the student process failed."""
+def _run_checks(session, checks, report, library, check_timeout=CHECK_TIMEOUT_S):
+    """Run every check, each within `check_timeout` seconds (and the notebook's own limit);
+    return an error for the report when the student process failed."""
     items = {item["name"]: item for item in report["checks"]}
     objects, tripped = {}, {}
     for name, check in checks:
+        session.connection.deadline = min(session.deadline, time.monotonic() + check_timeout)
         item = items[name]
         problem = check.problem
         if problem in library:
@@ -315,6 +324,17 @@ def _run_checks(session, checks, report, library):
         calls = session.connection.requests
         try:
             outcome = check.outcome(obj)
+        except StudentTimeout as error:
+            if time.monotonic() >= session.deadline - 1:      # the notebook's own limit
+                return session.failure(error, f"the check {name}")
+            item["message"] = (f"did not finish within this check's {check_timeout:g} s: an "
+                               "endless loop, or far more work than the exercise asks? (the "
+                               "other checks still ran)")
+            objects.clear()                  # they lived in the stopped process
+            restarted = session.restart()
+            if restarted is not None:
+                return restarted
+            continue
         except ENDED as error:
             return session.failure(error, f"the check {name}")
         if session.connection.library_calls:
@@ -369,12 +389,32 @@ class _Session:
         self.cells, self.timeout, self.memory_mb = cells, timeout, memory_mb
         self.disk_mb = disk_mb
         self.cell_errors, self.cell_seconds, self.cell_cpu, self.where = [], 0.0, 0.0, ""
-        self.process = sandbox.start(timeout=timeout, memory_mb=memory_mb,
-                                     processes=processes, disk_mb=disk_mb,
-                                     sandboxed=sandboxed, slot=slot)
+        self.deadline = time.monotonic() + timeout       # the whole notebook's
+        self.options = dict(memory_mb=memory_mb, processes=processes, disk_mb=disk_mb,
+                            sandboxed=sandboxed, slot=slot)
+        self.process = sandbox.start(timeout=timeout, **self.options)
         self.connection = client.Connection(protocol.Channel(self.process.sock),
-                                            deadline=time.monotonic() + timeout)
+                                            deadline=self.deadline)
         self.equivalents = {k: list(v) for k, v in equivalents.items()}
+
+    def restart(self):
+        """A fresh student process with the notebook's cells run again (after a check ran
+        out of its time), within what is left of the notebook's limit; None, or the error
+        that stopped it."""
+        from rlcourse_machinery.grading import client, protocol
+
+        self.process.kill()
+        self.process.close()
+        left = self.deadline - time.monotonic()
+        if left <= 1:
+            return f"timed out after {self.timeout:g} s while restarting after a check"
+        self.process = sandbox.start(timeout=left, **self.options)
+        self.connection = client.Connection(protocol.Channel(self.process.sock),
+                                            deadline=self.deadline)
+        first_errors, self.cell_errors = self.cell_errors, []
+        failure = self.run_cells()
+        self.cell_errors = first_errors      # the report names the first run's
+        return failure
 
     def run_cells(self):
         """Run the notebook's code cells; None, or the error that stopped them."""
@@ -479,7 +519,7 @@ def check_sandbox(sandbox_on):
 
 
 def grade_many(paths, timeout=120.0, memory_mb=4096, sandbox=True, jobs=1, on_report=None,
-               processes=64, disk_mb=256):
+               processes=64, disk_mb=256, check_timeout=CHECK_TIMEOUT_S):
     """Grade every notebook in `paths`; the reports in order. ``on_report(index, report)``
     is called as soon as each is known. Never raises for a broken or hostile submission;
     raises `SandboxUnavailable` before anything runs when `sandbox` is asked for and does
@@ -489,7 +529,7 @@ def grade_many(paths, timeout=120.0, memory_mb=4096, sandbox=True, jobs=1, on_re
     check_sandbox(sandbox)
     known_exercises()  # import the checks (and torch) once, before any worker is forked
     options = dict(timeout=timeout, memory_mb=memory_mb, sandbox_on=sandbox,
-                   processes=processes, disk_mb=disk_mb)
+                   processes=processes, disk_mb=disk_mb, check_timeout=check_timeout)
     reports = [None] * len(paths)
 
     def deliver(index, report):
