@@ -458,8 +458,11 @@ def test_the_export_command_ships_a_her_runs_policy_and_errors_name_the_command(
                                                                                capsys):
     dest = tmp_path / "data"
     assert main(["train", "fetchslide-export", str(her_run), "--out", str(dest), "--episodes",
-                 "1", "--select-seed", "50", "--json"]) == 0
+                 "1", "--select-seed", "50", "--refine", "2", "--refine-episodes", "2",
+                 "--json"]) == 0
     assert sorted(p.name for p in dest.iterdir()) == ["her_eval.csv", "policy.json", "policy.pt"]
+    record = json.loads((dest / "policy.json").read_text())
+    assert len(record["refined"]) == 2          # the two best, scored again on 2 episodes
     capsys.readouterr()
     assert main(["train", "fetchslide-export", str(tmp_path / "nothing"), "--out", str(dest),
                  "--name", "arm"]) == 2
@@ -732,6 +735,7 @@ def test_a_missing_chunk_is_named_when_resuming(tmp_path, capsys):
     assert "episodes_0000000002.pt is missing" in capsys.readouterr().err
 
 
+@pytest.mark.slow      # five training processes, each starting torch and MuJoCo
 def test_the_speed_bench_measures_each_lever_at_a_tiny_size(capsys):
     assert main(["bench", "fetchslide-speed", "--tiny", "--json"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

@@ -72,15 +72,18 @@ for where in ["/tmp/work", "/tmp", "/dev/shm"]:
             print(where, error)
 """
 
+# a checkout or a Python under /tmp is bound read-only into the sandbox's /tmp: its top folder
+OURS_UNDER_TMP = sorted({Path(r).relative_to("/tmp").parts[0] for r in sandbox._read_only_roots()
+                         if str(r).startswith("/tmp/")})
 SEE_NOTHING = r"""
 import os, sys
 assert "" not in sys.path and os.getcwd() not in sys.path, sys.path
 assert set(os.listdir("/tmp/work")) <= {".ipython", ".matplotlib"}, os.listdir("/tmp/work")
-assert sorted(os.listdir("/tmp")) == ["work"], os.listdir("/tmp")
+assert sorted(set(os.listdir("/tmp")) - set(OURS_UNDER_TMP)) == ["work"], os.listdir("/tmp")
 assert not os.listdir("/dev/shm"), os.listdir("/dev/shm")
 import matplotlib
 assert "planted" not in (matplotlib.__file__ or "")
-"""
+""".replace("OURS_UNDER_TMP", repr(OURS_UNDER_TMP))
 
 
 @needs_sandbox

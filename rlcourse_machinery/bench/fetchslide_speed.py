@@ -161,8 +161,10 @@ def time_layout(steps, workers, threads, episodes_per_cycle, folder, words=None,
 
     out = Path(folder) / (label or f"w{workers}-t{threads}-e{episodes_per_cycle}")
     words = ["--eval-every", str(10 * steps)] if words is None else list(words)
-    command = [sys.executable, "-c", "from rlcourse_machinery.cli import main; raise SystemExit(main())",
-               "train", "fetchslide", "--algo", "her", "--steps", str(steps), "--run-dir", str(out),
+    command = [sys.executable, "-c",
+               "from rlcourse_machinery.cli import main; raise SystemExit(main())",
+               "train", "fetchslide", "--algo", "her", "--steps", str(steps),
+               "--run-dir", str(out),
                "--workers", str(workers), "--threads", str(threads),
                "--episodes-per-cycle", str(episodes_per_cycle), *words]
     environment = dict(os.environ, RLCOURSE_NO_PROGRESS="1")

@@ -4,8 +4,9 @@
     rlcourse train fetchslide-export ELITE_RUN --out rlcourse/data/fetchslide --name elite_report
     rlcourse train fetchslide-export HER_RUN --out rlcourse/data/fetchslide --name her_gamma095
 
-A HER run: choose its best policy on held-out seeds (`rlcourse_machinery.train.fetchslide.export`) and
-write ``policy.pt``, ``policy.json`` (with this command in it) and ``her_eval.csv``. An elite
+A HER run: choose its best policy on held-out seeds
+(`rlcourse_machinery.train.fetchslide.export`) and write ``policy.pt``, ``policy.json`` (with
+this command in it) and ``her_eval.csv``. An elite
 run: write ``NAME_eval.csv``, ``NAME_iterations.csv`` and ``NAME.json``. A HER run with
 ``--name``: record it as an arm (`export_arm`: its chosen policy and the shipped one scored
 on the same disjoint seed ranges) without replacing the shipped policy.
@@ -14,13 +15,15 @@ on the same disjoint seed ranges) without replacing the shipped policy.
 NAME = "fetchslide-export"
 
 
-DEFAULTS = {"episodes": 100, "seed": 0, "select_seed": 2_000_000, "ranges": 3}
+DEFAULTS = {"episodes": 100, "seed": 0, "select_seed": 2_000_000, "ranges": 3, "refine": 5,
+            "refine_episodes": 400}
 # the HER options each kind of export reads; any other one given would be ignored: refused
 USES = {
     "elite": (),
-    "her": ("episodes", "seed", "select_seed", "max_snapshots"),
+    "her": ("episodes", "seed", "select_seed", "max_snapshots", "refine", "refine_episodes"),
     "her --arm": ("arm", "episodes", "seed"),            # the choice itself is recorded
-    "her --name": ("episodes", "seed", "select_seed", "ranges", "max_snapshots"),
+    "her --name": ("episodes", "seed", "select_seed", "ranges", "max_snapshots", "refine",
+                   "refine_episodes"),
 }
 WHY_NOT = {
     "elite": "an elite run's export copies its record and logs; these choose and score a "
@@ -32,7 +35,8 @@ WHY_NOT = {
 
 
 def _refuse_ignored_options(args, mode):
-    ignored = [k for k in ("arm", "episodes", "seed", "select_seed", "ranges", "max_snapshots")
+    ignored = [k for k in ("arm", "episodes", "seed", "select_seed", "ranges", "max_snapshots",
+                           "refine", "refine_episodes")
                if getattr(args, k) is not None and k not in USES[mode]]
     if ignored:
         from rlcourse.errors import UsageError
@@ -75,6 +79,13 @@ def add_arguments(parser):
     parser.add_argument("--max-snapshots", type=int, default=None, metavar="K",
                         action=arguments.COUNT,
                         help="HER: consider only the K snapshots best by periodic evaluation")
+    parser.add_argument("--refine", type=int, default=None, metavar="K", action=arguments.COUNT,
+                        help="HER: score the K best candidates again on more episodes "
+                        f"(default {DEFAULTS['refine']})")
+    parser.add_argument("--refine-episodes", type=int, default=None, metavar="N",
+                        action=arguments.COUNT,
+                        help="HER: the episodes of that second score (default "
+                        f"{DEFAULTS['refine_episodes']})")
 
 
 def run(args):
@@ -107,7 +118,8 @@ def run(args):
         record = export_arm(args.run_dir, args.out, args.record_name, episodes=args.episodes,
                             ranges=args.ranges, seed_start=args.seed,
                             select_seed_start=args.select_seed,
-                            max_snapshots=args.max_snapshots, command=command)
+                            max_snapshots=args.max_snapshots, refine=args.refine,
+                            refine_episodes=args.refine_episodes, command=command)
         return {"arm": args.record_name, "policy_steps": record["policy_steps"],
                 "success_rates": [e["success_rate"] for e in record["evaluation"]],
                 "shipped_success_rates": None if record["shipped_policy_evaluation"] is None
@@ -115,6 +127,7 @@ def run(args):
                 "beats_shipped_policy": record["beats_shipped_policy"], "out": args.out}
     record = export(args.run_dir, args.out, episodes=args.episodes, seed_start=args.seed,
                     select_seed_start=args.select_seed, max_snapshots=args.max_snapshots,
+                    refine=args.refine, refine_episodes=args.refine_episodes,
                     command=command, arm=args.arm)
     return {"exported_from": record["exported_from"], "policy_steps": record["policy_steps"],
             "success_rate": record["evaluation"]["success_rate"], "out": args.out}
