@@ -11,6 +11,8 @@ from rlcourse_machinery.cli import main
 from rlcourse.fetchslide import SHIPPED, load_file, load_policy
 from rlcourse_machinery.train.fetchslide import export
 
+pytestmark = pytest.mark.slow     # FetchSlide training runs: not in the fast tier
+
 TINY_HER = ["--steps", 200, "--workers", 0, "--eval-every", 100, "--eval-episodes", 2,
             "--batch-size", 16, "--updates-per-cycle", 2, "--buffer-episodes", 10]
 TINY_ELITE = ["--trajectories", 4, "--random-iterations", 1, "--max-episode-steps", 20,

@@ -13,6 +13,8 @@ from nbformat.v4 import new_code_cell, new_notebook
 from rlcourse_machinery.grading import CheckFailed, check, exercises, find_problem
 from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
+pytestmark = pytest.mark.slow     # notebooks graded in the sandbox: not in the fast tier
+
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = sorted((ROOT / "solutions").glob("[0-9][0-9]_*.ipynb"))
 EXERCISES = sorted((ROOT / "exercises").glob("[0-9][0-9]_*.ipynb"))

@@ -17,6 +17,8 @@ from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 from rlcourse_machinery.grading import exercises, runner
 from rlcourse_machinery.grading.runner import sandbox_status
 
+pytestmark = pytest.mark.slow     # whole grading batches: not in the fast tier
+
 SANDBOXED = sandbox_status()[0]
 SANDBOX_FLAG = [] if SANDBOXED else ["--no-sandbox"]
 

@@ -26,6 +26,8 @@ from rlcourse_machinery.grading import report as reporting
 
 from tests.test_grading_batch import write  # a notebook of exercise 00 from cell sources
 
+pytestmark = pytest.mark.slow     # notebooks graded in the sandbox: not in the fast tier
+
 ROOT = Path(__file__).resolve().parents[1]
 GRADER_FAILURE = "the grader could not grade this notebook: "
 BLANK = "def run_episode(env, policy, seed):\n    raise NotImplementedError()\n"

@@ -11,6 +11,8 @@ from rlcourse_machinery.grading.runner import _Session, sandbox_status
 
 from tests.mutants import ex00_start_here, ex01_bandits
 
+pytestmark = pytest.mark.slow     # checks run through the protocol: not in the fast tier
+
 SANDBOXED = sandbox_status()[0]
 CASES = [(ex00_start_here, "00.run_episode"), (ex01_bandits, "01.thompson_step")]
 

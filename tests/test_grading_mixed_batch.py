@@ -19,6 +19,8 @@ from tests.test_grading_protocol_attacks import (BLOB_SIZES, DEEP_JSON_MESSAGE, 
                                                  SUBSCRIPT_TAMPERING, UNKNOWN_HANDLE, cli, honest,
                                                  needs_sandbox, with_cells)
 
+pytestmark = pytest.mark.slow     # whole grading batches: not in the fast tier
+
 # student -> (its cell's source for a marker file; words the report must say: its error
 # or, where the notebook itself runs, the messages of the checks it fails)
 HOSTILE = {

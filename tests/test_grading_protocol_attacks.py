@@ -31,6 +31,8 @@ from nbformat.v4 import new_code_cell, new_markdown_cell
 from rlcourse_machinery.grading import exercises
 from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
+pytestmark = pytest.mark.slow     # hostile notebooks graded in the sandbox: not in the fast tier
+
 ROOT = Path(__file__).resolve().parents[1]
 BLANK_00 = ROOT / "exercises" / "00_start_here_exercise.ipynb"
 SOLVED_00 = ROOT / "solutions" / "00_start_here.ipynb"

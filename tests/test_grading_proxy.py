@@ -17,6 +17,8 @@ from rlcourse_machinery.grading.fixtures import Fixture
 from rlcourse_machinery.grading.protocol import StudentError
 from rlcourse_machinery.grading.runner import _Session, sandbox_status
 
+pytestmark = pytest.mark.slow     # student processes: not in the fast tier
+
 SANDBOXED = sandbox_status()[0]
 
 

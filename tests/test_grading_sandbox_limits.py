@@ -17,6 +17,8 @@ from nbformat.v4 import new_code_cell
 from rlcourse_machinery.grading import sandbox
 from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
+pytestmark = pytest.mark.slow     # notebooks graded in the sandbox: not in the fast tier
+
 ROOT = Path(__file__).resolve().parents[1]
 SOLVED_00 = ROOT / "solutions" / "00_start_here.ipynb"
 SANDBOXED = sandbox_status()[0]

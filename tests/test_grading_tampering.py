@@ -14,6 +14,8 @@ from nbformat.v4 import new_code_cell
 
 from rlcourse_machinery.grading.runner import grade_many, sandbox_status
 
+pytestmark = pytest.mark.slow     # notebooks graded in the sandbox: not in the fast tier
+
 ROOT = Path(__file__).resolve().parents[1]
 BLANK_00 = ROOT / "exercises" / "00_start_here_exercise.ipynb"
 BLANK_05 = ROOT / "exercises" / "05_q_learning_frozenlake_exercise.ipynb"

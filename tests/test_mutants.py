@@ -10,6 +10,8 @@ from rlcourse_machinery.grading import exercises
 
 from tests import mutants
 
+pytestmark = pytest.mark.slow     # every check run on 500-odd attempts: not in the fast tier
+
 MODULES = [importlib.import_module(f"{mutants.__name__}.{info.name}")
            for info in sorted(pkgutil.iter_modules(mutants.__path__), key=lambda i: i.name)]
 WRONG = [case for module in MODULES for case in getattr(module, "WRONG", [])]

@@ -16,6 +16,8 @@ import torch
 
 from rlcourse_machinery.train._runs import PACKAGE_DATA
 
+pytestmark = pytest.mark.slow     # shipped results reproduced: not in the fast tier
+
 TORCH_REL = 1e-4
 # CPUs whose torch kernels were seen not to repeat the long shipped torch runs below bit for
 # bit (rlcourse_machinery.train._runs.cpu_kernels(); 2026-12-22: four tests failed there, passed on CI
