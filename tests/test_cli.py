@@ -37,12 +37,14 @@ def test_unknown_command_is_a_usage_error():
     assert run("bench", "no-such-benchmark").returncode == 2
 
 
+@pytest.mark.slow
 def test_doctor_passes_here():
     result = run("doctor")
     assert result.returncode == 0, result.stdout + result.stderr
     assert "FetchSlide-v4 builds" in result.stdout and "headless render" in result.stdout
 
 
+@pytest.mark.slow
 def test_doctor_fails_with_a_hint_when_rendering_cannot_work():
     env = dict(os.environ, MUJOCO_GL="no-such-backend")
     result = run("doctor", env=env)

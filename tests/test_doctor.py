@@ -15,6 +15,7 @@ def doctor(mujoco_gl):
                           capture_output=True, text=True, timeout=300, env=env)
 
 
+@pytest.mark.slow
 def test_a_value_mujoco_refuses_is_named_with_the_values_it_takes():
     result = doctor("nonsense")
     out = result.stdout
@@ -27,6 +28,7 @@ def test_a_value_mujoco_refuses_is_named_with_the_values_it_takes():
     assert "mujoco               3." in out, out
 
 
+@pytest.mark.slow
 def test_a_value_only_gymnasium_refuses_fails_the_check_too():
     """`import mujoco` accepts 'EGL' (it lower-cases), Gymnasium's renderer does not."""
     result = doctor("EGL")

@@ -74,6 +74,7 @@ def test_truncation_is_not_stored_as_terminal():
     assert model.replay.terminated[:50].sum() == 0
 
 
+@pytest.mark.slow
 def test_learns_the_robot_world_and_is_reproducible():
     def train(seed):
         env = gym.make("rlcourse/RobotCollect-v0")

@@ -110,6 +110,7 @@ def test_bench_prints_one_json_line(tmp_path, capsys):
     assert main(["bench", "fetchslide", "--episodes", "0", "--json"]) == 2
 
 
+@pytest.mark.slow
 def test_speed_bench_times_each_part_of_a_training_cycle():
     from rlcourse_machinery.bench import fetchslide_speed
 
@@ -121,6 +122,7 @@ def test_speed_bench_times_each_part_of_a_training_cycle():
     assert all(value > 0 for value in parts.values())
 
 
+@pytest.mark.slow
 def test_speed_bench_layout_row_counts_updates_and_replayed_samples(tmp_path):
     from rlcourse_machinery.bench import fetchslide_speed
 

@@ -132,6 +132,7 @@ class Lab:
         return self.process.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_lab_serves_the_first_notebook_read_only_and_keeps_the_students_work(tmp_path):
     small_course(tmp_path)
     port = free_port()
@@ -177,6 +178,7 @@ def test_exercises_start_copies_into_my_work(tmp_path):
     assert (tmp_path / "my-work" / "01_demo_exercise.ipynb").read_text() == "the student's work"
 
 
+@pytest.mark.slow
 def test_lab_runs_jupyterlab_from_this_python_without_its_bin_on_path(tmp_path):
     """`rlcourse lab` runs `python -m jupyterlab` with this Python: a PATH without the
     environment's bin folder (an environment not activated) must not read as "JupyterLab is

@@ -16,6 +16,7 @@ def _args(*words):
     return parser.parse_args(list(words))
 
 
+@pytest.mark.slow
 def test_a_short_run_publishes_every_experiment(tmp_path, monkeypatch):
     monkeypatch.setattr(plateau, "EVAL_EVERY", 400)       # 10 A2C updates between evaluations
     monkeypatch.setattr(plateau, "EVAL_EPISODES", 5)
@@ -45,6 +46,7 @@ def test_runs_shorter_than_one_evaluation_are_refused_before_any_work(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_the_shipped_experiment_reproduces_its_first_evaluations():
     # a prefix of the shipped command: one arm's first evaluation (20,000 A2C steps)
     shipped = plateau.load()

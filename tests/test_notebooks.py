@@ -199,6 +199,7 @@ GOOD = ("fig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
         "ax.set(title='a line', xlabel='x (m)', ylabel='y (m)')")
 
 
+@pytest.mark.slow
 def test_nbval_fails_exactly_the_cells_that_show_a_figure_breaking_the_rules(tmp_path):
     """The figure rules reach the suite: nbval, run as the suite runs it, fails each cell that
     shows an untitled, unlabelled or half-empty figure, by plt.show(), at the end of a cell, or

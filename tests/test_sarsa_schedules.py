@@ -25,6 +25,7 @@ def test_schedules_end_as_described():
     assert harmonic(29_999) == pytest.approx(1000 / 30_999)   # still exploring
 
 
+@pytest.mark.slow
 def test_writes_one_run_per_schedule_and_seed_and_is_reproducible(tmp_path):
     out = tmp_path
     sarsa_schedules.run(_args("--seeds", "0", "1", "--episodes-scale", "0.01", "--out", str(out)))

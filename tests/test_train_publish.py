@@ -228,6 +228,7 @@ def test_bench_reinforce_cartpole_writes_its_log_atomically(tmp_path, monkeypatc
     assert entry["seeds"] == [0, 1] and set(_runs.FIELDS) <= set(entry)
 
 
+@pytest.mark.slow
 def test_a_killed_training_process_leaves_the_destination_untouched(tmp_path):
     folder, out = destination(tmp_path, "cartpole", ["cartpole/curves.csv", "cartpole/dqn.pt"])
     before = snapshot(folder)
