@@ -17,15 +17,6 @@ os.environ.setdefault("PYDEVD_DISABLE_FILE_VALIDATION", "1")
 collect_ignore = ["exercises", "tools", "build", "my-work"]
 
 
-def pytest_xdist_auto_num_workers(config):
-    """``-n auto``: three workers for every two cores. Much of the suite waits on other
-    processes (sandboxed notebooks, Jupyter kernels, a browser), and with one worker per core
-    a quarter of the cores' time went idle (on two cores: 11.5 minutes of wall time, 16 of
-    CPU)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(2, (3 * (cores or 1)) // 2)
-
-
 #: test files whose module-scoped fixtures (a trained run, a solved model) are built once
 #: per worker: their tests stay together
 SHARED_FIXTURES = {"test_bad_input.py", "test_car_rental.py", "test_fetchslide_train.py",

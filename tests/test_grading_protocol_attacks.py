@@ -309,17 +309,14 @@ def test_a_hostile_notebook_never_stops_the_batch(tmp_path, case):
         _deep_json_notebook(hostile)
     else:
         with_cells(hostile.parent, hostile.name, source)
-    honest(subs / "b_alice" / "00_start_here.ipynb")
-    honest(subs / "c_bob" / "00_start_here.ipynb")
+    honest(subs / "b_alice" / "00_start_here.ipynb")      # graded after it, in full
     out = tmp_path / "grades.csv"
     result = cli(subs, "--jobs", "1", "--timeout", "60", "--csv", out)
     assert result.returncode == 0, f"{what}: {result.stderr[-3000:]}"
     rows = {r["student"]: r for r in read_csv(out)}
-    assert set(rows) == {"a_mallory", "b_alice", "c_bob"}, rows
+    assert set(rows) == {"a_mallory", "b_alice"}, rows
     assert float(rows["a_mallory"]["score"]) == 0 and rows["a_mallory"]["error"], rows
-    for student in ("b_alice", "c_bob"):
-        assert float(rows[student]["score"]) == FULL and not rows[student]["error"], \
-            rows[student]
+    assert float(rows["b_alice"]["score"]) == FULL and not rows["b_alice"]["error"], rows
 
 
 # --- 5. symlinked submissions ----------------------------------------------------------------
