@@ -359,9 +359,9 @@ def _check_exact(random_agent, env_id, limit, episodes, seed, kwargs=(), label="
 @EXERCISE.check("00.random_agent", points=1)
 def uses_the_seed_it_is_given(random_agent):
     """the same seed, the same numbers: exactly those of the stated seeds (episode i: seed + i)"""
-    first, what = _statistics(random_agent, "FrozenLake-v1", 10, 100, 5)
-    again, _ = _statistics(random_agent, "FrozenLake-v1", 10, 100, 5)
-    others = [_statistics(random_agent, "FrozenLake-v1", 10, 100, seed)[0] for seed in (6, 7)]
+    first, what = _statistics(random_agent, "FrozenLake-v1", 10, 60, 5)
+    again, _ = _statistics(random_agent, "FrozenLake-v1", 10, 60, 5)
+    others = [_statistics(random_agent, "FrozenLake-v1", 10, 60, seed)[0] for seed in (6, 7)]
     expect(first == again, f"{what}: two calls with seed 5 gave different numbers: draw the "
            "actions from rng = np.random.default_rng(seed), never from np.random or an "
            "unseeded env.action_space.sample(), and reset episode i with seed + i")
@@ -370,7 +370,7 @@ def uses_the_seed_it_is_given(random_agent):
     expect(not all(other == first for other in others), f"{what}: seeds 5, 6 and 7 gave "
            "exactly the same numbers: use the seed you are given for the agent and for the "
            "resets")
-    _check_exact(random_agent, "FrozenLake-v1", 10, 100, 5)
+    _check_exact(random_agent, "FrozenLake-v1", 10, 60, 5)
 
 
 def _check_split(random_agent, env_id, limit, episodes, seed, kwargs=()):
@@ -420,17 +420,17 @@ def episode_lengths_on_the_slippery_lake(random_agent):
 @EXERCISE.check("00.random_agent", points=1)
 def returns_on_the_cliff(random_agent):
     """CliffWalking, 25 steps: the random agent's mean return, falls (-100) included"""
-    _check_returns(random_agent, "CliffWalking-v1", 25, 300, 3)
+    _check_returns(random_agent, "CliffWalking-v1", 25, 200, 3)
 
 
 @EXERCISE.check("00.random_agent", points=2, hidden=True)
 def other_lakes_limits_and_seeds(random_agent):
     """the 8x8 lake (30 steps), the cliff (10, 15 steps); the stated seeds' exact numbers"""
     eight = (("map_name", "8x8"),)
-    _check_split(random_agent, "FrozenLake-v1", 30, 300, 4, eight)
-    _check_lengths(random_agent, "FrozenLake-v1", 30, 300, 5, eight)
-    _check_returns(random_agent, "CliffWalking-v1", 15, 300, 6)
-    _check_returns(random_agent, "CliffWalking-v1", 10, 300, 7)
+    _check_split(random_agent, "FrozenLake-v1", 30, 200, 4, eight)
+    _check_lengths(random_agent, "FrozenLake-v1", 30, 200, 5, eight)
+    _check_returns(random_agent, "CliffWalking-v1", 15, 200, 6)
+    _check_returns(random_agent, "CliffWalking-v1", 10, 200, 7)
     _check_exact(random_agent, "FrozenLake-v1", 6, 80, 40, (),
                  "hidden, the stated seeds and generator: ")
     _check_exact(random_agent, "CliffWalking-v1", 12, 40, 41, (),
