@@ -384,33 +384,33 @@ class _Session:
 
     def __init__(self, cells, equivalents, *, timeout, memory_mb, sandboxed, slot,
                  processes, disk_mb):
-        from rlcourse_machinery.grading import client, protocol
-
         self.cells, self.timeout, self.memory_mb = cells, timeout, memory_mb
         self.disk_mb = disk_mb
         self.cell_errors, self.cell_seconds, self.cell_cpu, self.where = [], 0.0, 0.0, ""
         self.deadline = time.monotonic() + timeout       # the whole notebook's
         self.options = dict(memory_mb=memory_mb, processes=processes, disk_mb=disk_mb,
                             sandboxed=sandboxed, slot=slot)
+        self._start(timeout)
+        self.equivalents = {k: list(v) for k, v in equivalents.items()}
+
+    def _start(self, timeout):
+        """A student process limited to `timeout` seconds, and its connection."""
+        from rlcourse_machinery.grading import client, protocol
+
         self.process = sandbox.start(timeout=timeout, **self.options)
         self.connection = client.Connection(protocol.Channel(self.process.sock),
                                             deadline=self.deadline)
-        self.equivalents = {k: list(v) for k, v in equivalents.items()}
 
     def restart(self):
         """A fresh student process with the notebook's cells run again (after a check ran
         out of its time), within what is left of the notebook's limit; None, or the error
         that stopped it."""
-        from rlcourse_machinery.grading import client, protocol
-
         self.process.kill()
         self.process.close()
         left = self.deadline - time.monotonic()
         if left <= 1:
             return f"timed out after {self.timeout:g} s while restarting after a check"
-        self.process = sandbox.start(timeout=left, **self.options)
-        self.connection = client.Connection(protocol.Channel(self.process.sock),
-                                            deadline=self.deadline)
+        self._start(left)
         first_errors, self.cell_errors = self.cell_errors, []
         failure = self.run_cells()
         self.cell_errors = first_errors      # the report names the first run's
