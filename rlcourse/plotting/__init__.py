@@ -9,6 +9,8 @@
     curves.py    learning curves: the mean over runs with a band for their spread
     colors.py    the course palette: one colour per method (`method_color("Q-learning")`),
                  shades for settings of one method, `REFERENCE` lines, `legend_outside`
+    interactive.py  explorations: `explore(draw, question, control=...)` shows a question,
+                 controls and `draw`'s figure, and redraws it when a control moves
     checks.py    the figure rules, checked on the matplotlib objects: `check_figures()` (in
                  every lecture's first code cell) and `figure_problems(fig)`, both exported here
 
