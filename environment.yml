@@ -21,6 +21,7 @@ dependencies:
       - nbformat>=5.9
       - tqdm>=4.66
       - ipywidgets>=8.0
+      - tyro>=0.9
       - pytest>=8.0
       - nbval>=0.11
       - pytest-xdist>=3.5

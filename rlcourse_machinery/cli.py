@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from rlcourse.errors import UsageError
+from rlcourse_machinery import commands
 
 
 def course_root() -> Path:
@@ -145,6 +146,8 @@ def _add_plugins(subparsers, command, requested, parsers):
         text = help_text.replace("%", "%%")  # argparse formats help strings with %
         parser = subparsers.add_parser(name, help=text, description=text)
         parsers[(command, name)] = parser
+        if command == "train" and name in commands.GENERIC:
+            continue           # parsed by tyro (main), not argparse
         if name == requested:  # only the command being run (or asked for help) is imported
             module = importlib.import_module(module_name)
             module.add_arguments(parser)
@@ -269,6 +272,9 @@ def parse(argv):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["train"] and argv[1:2] and argv[1] in commands.GENERIC:
+        # `rlcourse train dqn --env ID ...`: the options are a dataclass, parsed by tyro
+        return importlib.import_module(commands.TRAIN[argv[1]][0]).main(argv[2:])
     if argv[:1] == ["lab"] and not {"-h", "--help"} & set(argv[1:]):
         # everything after `lab` belongs to JupyterLab: argparse would reject or reorder
         # options it does not know (`rlcourse lab --port 8890 notebooks/x.ipynb`)

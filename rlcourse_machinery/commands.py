@@ -2,7 +2,9 @@
 
 A table rather than a scan of the packages, so that ``rlcourse bench --help`` imports no
 command (and so no torch): a command's module is imported only when it runs, and provides
-``add_arguments(parser)`` and ``run(args)``. tests/test_cli.py checks that every module of
+``add_arguments(parser)`` and ``run(args)``, or, for the agents trained on any environment
+(`GENERIC`), ``main(argv)``: their options are a dataclass that tyro turns into the command
+line (rlcourse_machinery.train._agents). tests/test_cli.py checks that every module of
 `rlcourse_machinery.bench` and `rlcourse_machinery.train` is here, and nothing else.
 """
 
@@ -34,8 +36,12 @@ BENCH = {
 }
 
 TRAIN = {
+    "a2c": ("rlcourse_machinery.train.a2c",
+        "A2C on any Gymnasium id with discrete actions (--env ID); progress.csv per run"),
     "cartpole": ("rlcourse_machinery.train.cartpole",
         "train DQN, A2C, one-step actor-critic or REINFORCE on CartPole-v1; log curves"),
+    "dqn": ("rlcourse_machinery.train.dqn",
+        "DQN on any Gymnasium id with discrete actions (--env ID); progress.csv per run"),
     "dqn-grids": ("rlcourse_machinery.train.dqn_grids",
         "DQN vs tabular Q-learning on the 5x5 robot world and Taxi-v4; log learning curves"),
     "fetchslide": ("rlcourse_machinery.train.fetchslide",
@@ -50,6 +56,8 @@ TRAIN = {
     "moving-obstacles-plateau": ("rlcourse_machinery.train.moving_obstacles_plateau",
         "why A2C levels off among moving obstacles: its settings, the network's capacity, a "
         "warm start"),
+    "reinforce": ("rlcourse_machinery.train.reinforce",
+        "REINFORCE on any Gymnasium id with discrete actions (--env ID); progress.csv per run"),
     "reinforce-cartpole-variants": ("rlcourse_machinery.train.reinforce_cartpole_variants",
         "CartPole-v1: REINFORCE with the total return, reward-to-go, a baseline, "
         "normalisation"),
@@ -60,3 +68,6 @@ TRAIN = {
     "sarsa-schedules": ("rlcourse_machinery.train.sarsa_schedules",
         "SARSA on FrozenLake 8x8: epsilon falling linearly to 0 vs the GLIE 1000/(1000+k)"),
 }
+
+#: ``rlcourse train ALGO --env ID``: modules with ``CONFIG`` (a dataclass) and ``main(argv)``
+GENERIC = ("a2c", "dqn", "reinforce")

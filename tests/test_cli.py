@@ -85,8 +85,12 @@ def plugin_parsers():
     """``(COMMAND NAME, its parser)`` for every bench and train command, options added."""
     from rlcourse_machinery.cli import _plugins
 
+    from rlcourse_machinery.commands import GENERIC
+
     for group in ("bench", "train"):
         for name in _plugins(group):
+            if group == "train" and name in GENERIC:   # tyro's: tests/test_train_agents.py
+                continue
             yield f"{group} {name}", build_parser([group, name]).commands[(group, name)]
 
 
