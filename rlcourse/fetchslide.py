@@ -132,11 +132,18 @@ class Normalizer:
         if int(state["size"]) != self.size:
             raise ValueError(f"normaliser of size {state['size']} cannot load into {self.size}")
         self.eps, self.clip = float(state["eps"]), float(state["clip"])
-        self.sum = np.array(state["sum"], dtype=np.float64)
-        self.sumsq = np.array(state["sumsq"], dtype=np.float64)
+        self.sum = _numpy(state["sum"], np.float64)
+        self.sumsq = _numpy(state["sumsq"], np.float64)
         self.count = int(state["count"])
-        self.mean = np.array(state["mean"], dtype=np.float32)
-        self.std = np.array(state["std"], dtype=np.float32)
+        self.mean = _numpy(state["mean"], np.float32)
+        self.std = _numpy(state["std"], np.float32)
+
+
+def _numpy(value, dtype) -> np.ndarray:
+    """A copy of `value` (an array, a list, or a tensor of a loaded checkpoint) as `dtype`."""
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    return np.array(value, dtype=dtype)
 
 
 def success(achieved_goal, desired_goal, threshold=DISTANCE_THRESHOLD):
