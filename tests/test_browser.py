@@ -6,6 +6,10 @@ open their copy of exercise 01 from the file browser, type a wrong `epsilon_gree
 its check and see the feedback. Afterwards `git status` in the copy is clean: running the
 course's notebooks never changes them, and the student's work lives in the ignored my-work/.
 
+Then every unit's exploration, in one notebook of their own (each lecture's first code cell,
+the imports, and its cells tagged ``exploration``; tests/test_lecture_text.py keeps them
+runnable that way): each control moved as a student moves it redraws the figure below it.
+
 Needs /usr/bin/chromium (Debian: apt-get install chromium; .ci/run installs it) and the
 `playwright` package (the dev extra); no browser is downloaded.
 """
@@ -52,10 +56,15 @@ def git(*args, cwd):
                           text=True).stdout
 
 
-@pytest.fixture
-def course(tmp_path):
+@pytest.fixture(scope="module")
+def tmp_module(tmp_path_factory):
+    return tmp_path_factory.mktemp("browser")
+
+
+@pytest.fixture(scope="module")
+def course(tmp_module):
     """A copy of the course's notebooks in a git repository of its own."""
-    copy = tmp_path / "course"
+    copy = tmp_module / "course"
     for folder in ("notebooks", "exercises", "solutions"):
         shutil.copytree(ROOT / folder, copy / folder,
                         ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
@@ -67,14 +76,14 @@ def course(tmp_path):
     return copy
 
 
-@pytest.fixture
-def lab(course, tmp_path):
+@pytest.fixture(scope="module")
+def lab(course, tmp_module):
     """`rlcourse lab` on a free port in the copy; yields its printed link; stops it after."""
     port = free_port()
     env = {k: v for k, v in os.environ.items() if k not in ("CI", "DISPLAY", "WAYLAND_DISPLAY")}
-    env["JUPYTER_RUNTIME_DIR"] = str(tmp_path / "runtime")
-    env["JUPYTERLAB_WORKSPACES_DIR"] = str(tmp_path / "workspaces")
-    env["JUPYTERLAB_SETTINGS_DIR"] = str(tmp_path / "settings")
+    env["JUPYTER_RUNTIME_DIR"] = str(tmp_module / "runtime")
+    env["JUPYTERLAB_WORKSPACES_DIR"] = str(tmp_module / "workspaces")
+    env["JUPYTERLAB_SETTINGS_DIR"] = str(tmp_module / "settings")
     process = subprocess.Popen(
         [sys.executable, "-m", "rlcourse_machinery.cli", "lab", "--port", str(port),
          "--ServerApp.port_retries=0", "--LabApp.expose_app_in_browser=True"],
@@ -184,9 +193,7 @@ ERRORS = """() => {
 
 def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, tmp_path):
     with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch_persistent_context(
-            str(tmp_path / "chromium-profile"), executable_path=CHROMIUM, headless=True,
-            args=FLAGS, viewport={"width": 1400, "height": 1000})
+        browser = launch(playwright, tmp_path)
         try:
             page = browser.new_page()
             page.set_default_timeout(180_000)  # generous: CI runs notebooks alongside
@@ -247,3 +254,108 @@ def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, t
             browser.close()
     # the lecture ran and the exercise was edited, yet the course's files are untouched
     assert git("status", "--porcelain", cwd=course) == ""
+
+
+def launch(playwright, tmp_path):
+    return playwright.chromium.launch_persistent_context(
+        str(tmp_path / "chromium-profile"), executable_path=CHROMIUM, headless=True,
+        args=FLAGS, viewport={"width": 1400, "height": 1000})
+
+
+def explorations_notebook(lectures):
+    """Each lecture's first code cell (its imports) and its cells tagged `exploration`,
+    outputs cleared, in one notebook; the cells' ids say which unit each is from."""
+    import nbformat
+    from nbformat.v4 import new_markdown_cell, new_notebook
+
+    cells = []
+    for path in lectures:
+        notebook = nbformat.read(path, as_version=4)
+        code = [cell for cell in notebook.cells if cell.cell_type == "code"]
+        chosen = [code[0]] + [cell for cell in code[1:]
+                              if "exploration" in cell.metadata.get("tags", [])]
+        cells.append(new_markdown_cell(f"## {path.stem}"))
+        for number, cell in enumerate(chosen):
+            cell = nbformat.from_dict(dict(cell, outputs=[], execution_count=None,
+                                           id=f"{path.stem[:2]}-{number}"))
+            cell.metadata = {"tags": ["exploration"]} if number else {}
+            cells.append(cell)
+    return new_notebook(cells=cells, metadata=notebook.metadata)
+
+
+EXPLORATION_CELLS = """() => {
+    const cells = window.jupyterapp.shell.currentWidget.content.model.cells;
+    const found = [];
+    for (let i = 0; i < cells.length; i++) {
+        const tags = cells.get(i).getMetadata('tags') || [];
+        if (tags.includes('exploration')) found.push(i);
+    }
+    return found;
+}"""
+
+SHOW_CELL = """index => {
+    // scrolled into view, so that the windowed notebook renders it and its outputs
+    const notebook = window.jupyterapp.shell.currentWidget.content;
+    notebook.activeCellIndex = index;
+    notebook.scrollToItem(index, 'center');
+    return notebook.widgets[index].node;
+}"""
+
+MOVE_A_CONTROL = """cell => {
+    // the exploration's first control, moved as a student would: the next value
+    const root = cell.querySelector('.jp-OutputArea');
+    const slider = root.querySelector('.widget-slider .noUi-handle');
+    if (slider) { slider.focus(); return 'slider'; }
+    const toggle = root.querySelector('.widget-toggle-button:not(.mod-active)');
+    if (toggle) { toggle.click(); return 'toggle'; }
+    const select = root.querySelector('.widget-dropdown select');
+    if (select) {
+        select.selectedIndex = (select.selectedIndex + 1) % select.options.length;
+        select.dispatchEvent(new Event('change', {bubbles: true}));
+        return 'dropdown';
+    }
+    const box = root.querySelector('.widget-checkbox input');
+    if (box) { box.click(); return 'checkbox'; }
+    return null;
+}"""
+
+FIGURE = """cell => {
+    const img = cell.querySelector('.jp-OutputArea .jp-RenderedImage img');
+    return img ? img.src : null;
+}"""
+
+
+def test_every_units_exploration_redraws_when_its_control_moves(course, lab, tmp_path):
+    import nbformat
+
+    lectures = sorted((course / "notebooks").glob("*.ipynb"))
+    (course / "my-work").mkdir(exist_ok=True)
+    nbformat.write(explorations_notebook(lectures), course / "my-work" / "explorations.ipynb")
+    with sync_api.sync_playwright() as playwright:
+        browser = launch(playwright, tmp_path)
+        try:
+            page = browser.new_page()
+            page.set_default_timeout(180_000)
+            page.goto(lab.replace("notebooks/00_start_here.ipynb", "my-work/explorations.ipynb"))
+            page.locator(".lm-TabBar-tab", has_text="explorations.ipynb").wait_for()
+            page.locator(".jp-NotebookPanel .jp-Notebook-cell").first.wait_for()
+            wait_for_kernel(page)
+            page.get_by_role("menuitem", name="Run", exact=True).click()
+            page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
+            wait_until_run(page, 300_000)
+            assert page.evaluate(ERRORS) == []
+            indices = page.evaluate(EXPLORATION_CELLS)
+            assert len(indices) >= len(lectures), indices     # one at least per unit
+            for index in indices:
+                handle = page.evaluate_handle(SHOW_CELL, index)
+                page.wait_for_function(FIGURE, arg=handle)
+                before = page.evaluate(FIGURE, handle)
+                kind = page.evaluate(MOVE_A_CONTROL, handle)
+                assert kind, f"exploration cell {index} shows no control"
+                if kind == "slider":
+                    page.keyboard.press("ArrowRight")
+                page.wait_for_function(f"([cell, before]) => ({FIGURE})(cell) !== before",
+                                       arg=[handle, before], timeout=60_000)
+                assert page.evaluate(ERRORS) == [], f"after moving cell {index}'s {kind}"
+        finally:
+            browser.close()
