@@ -9,7 +9,8 @@ import torch
 
 from rlcourse.deep.common import evaluate_policy
 from rlcourse.deep.reinforce import (REINFORCE, CategoricalPolicy, Episode, episode_weights,
-                                     normalize, reinforce_loss, returns_to_go)
+                                     normalize, reinforce_loss, reinforce_update,
+                                     reinforce_with_baseline_update, returns_to_go)
 from rlcourse.errors import UsageError
 
 
@@ -249,3 +250,39 @@ def test_load_reads_a_checkpoint_saved_with_the_old_names(tmp_path):
     loaded = REINFORCE.load(tmp_path / "old.pt", env="CartPole-v1")
     assert loaded.hyperparameters == {**agent.hyperparameters, "seed": 0}
     assert loaded.history == agent.history
+
+
+def _box_episode():
+    space, actions_space = gym.spaces.Discrete(3), gym.spaces.Discrete(2)
+    torch.manual_seed(0)
+    policy = CategoricalPolicy(space, actions_space, hidden_sizes=())
+    observations, actions, rewards = np.array([0, 1, 2]), np.array([1, 0, 1]), [0.0, 1.0, 2.0]
+    return policy, observations, actions, rewards
+
+
+def test_reinforce_update_is_the_box_with_gamma_to_the_t():
+    """One SGD call = theta + alpha sum_t gamma^t G_t grad ln pi(A_t|S_t), by hand."""
+    policy, observations, actions, rewards = _box_episode()
+    alpha, gamma = 0.1, 0.9
+    weight = policy.net[0].weight.detach().clone()
+    probs = torch.softmax(policy(observations), dim=-1).detach().numpy()
+    G = returns_to_go(rewards, gamma)
+    expected = weight.numpy().copy()
+    for t, (s, a) in enumerate(zip(observations, actions)):
+        grad_logits = np.eye(2)[a] - probs[t]                 # grad of ln pi wrt the logits
+        expected[:, s] += alpha * gamma**t * G[t] * grad_logits   # one-hot input s
+    reinforce_update(policy, torch.optim.SGD(policy.parameters(), lr=alpha), observations,
+                     actions, rewards, gamma)
+    np.testing.assert_allclose(policy.net[0].weight.detach().numpy(), expected, atol=1e-6)
+
+
+def test_reinforce_with_baseline_update_moves_v_towards_g():
+    policy, observations, actions, rewards = _box_episode()
+    value = torch.nn.Linear(3, 1)
+    torch.nn.init.zeros_(value.weight), torch.nn.init.zeros_(value.bias)
+    reinforce_with_baseline_update(
+        policy, value, torch.optim.SGD(policy.parameters(), lr=0.1),
+        torch.optim.SGD(value.parameters(), lr=0.1), observations, actions, rewards, 1.0)
+    v = value(policy.encode(observations)).squeeze(-1).detach().numpy()
+    G = returns_to_go(rewards, 1.0)
+    assert np.all(np.abs(G - v) < np.abs(G))        # each v(S_t) moved from 0 towards G_t

@@ -5,7 +5,7 @@ output into a distribution over actions, and the log-probabilities the gradient 
     gaussian_log_prob(a, mean, std)     continuous actions: log N(a; mean, std^2 I)
 
 `rlcourse.deep.reinforce` (S&B 13.3) learns a `CategoricalPolicy`; `rlcourse.deep.elite`
-(the student report's FetchSlide method) uses the Gaussian with a fixed standard deviation.
+(an elite-sample method for FetchSlide) uses the Gaussian with a fixed standard deviation.
 """
 
 from __future__ import annotations
@@ -27,11 +27,10 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 class CategoricalPolicy(nn.Module):
     """pi(a|s, theta): an MLP from the encoded observation (`rlcourse.deep.common.encode`:
-    one-hot for a Discrete space, as the student's conversation's ``torch.eye(n_states)[state]``)
-    to one logit per action.
+    one-hot for a Discrete space, as ``torch.eye(n_states)[state]``) to one logit per action.
 
-    With ``hidden_sizes=()`` it is a single linear layer followed by a softmax, which is
-    the student's conversation's ``PolicyNet`` for FrozenLake. Logits (not probabilities) are
+    With ``hidden_sizes=()`` it is a single linear layer followed by a softmax (S&B eq. 13.2,
+    soft-max in action preferences), the simplest ``PolicyNet`` for FrozenLake. Logits (not probabilities) are
     returned, and log-probabilities are taken with ``log_softmax``, which is exact where
     ``torch.log(torch.softmax(...))`` underflows to ``-inf``.
     """

@@ -6,6 +6,9 @@ The pieces, each readable on its own:
     episode_weights(rewards, ...)         what multiplies grad log pi(a_t|s_t): G_0 or G_t
     normalize(x)                          (x - mean) / std, safe for one-step batches
     reinforce_loss(log_probs, weights)    -sum_t log pi(a_t|s_t) * weight_t
+    reinforce_update(...)                 S&B's box of section 13.3 on one episode, gamma^t kept
+    reinforce_with_baseline_update(...)   S&B's box of section 13.4 on one episode
+    softmax_table_reinforce(env, ...)     REINFORCE with a table of preferences, in numpy
     REINFORCE                             the agent: learn / predict / save / load (SB3 verbs)
 
 The policy pi(a|s, theta) is a `rlcourse.deep.policy_heads.CategoricalPolicy`, an episode an
@@ -22,15 +25,20 @@ S&B's box (REINFORCE: Monte-Carlo Policy-Gradient Control (episodic) for pi_*)::
 and with a baseline (REINFORCE with Baseline, section 13.4), delta <- G - v(S_t, w),
 w <- w + alpha_w delta grad v(S_t, w), theta <- theta + alpha_theta gamma^t delta grad ln pi.
 
-What this module does differently from the box, and why (all common practice, e.g. in
-Spinning Up's "simplest policy gradient" and CleanRL): it minimises the *loss*
+`reinforce_update` and `reinforce_with_baseline_update` are the two boxes as written, one
+episode per call (the box's per-step updates summed into one step).
+
+What the agent `REINFORCE` does differently from the box, and why (all common practice, e.g.
+in Spinning Up's "simplest policy gradient" and CleanRL): it minimises the *loss*
 ``-sum_t log pi(A_t|S_t) * weight_t`` with a torch optimizer (Adam by default) instead of a
 hand-written gradient-ascent step, once per episode or per batch of episodes; it drops the
-``gamma^t`` factor (which would make late steps count for almost nothing); and it offers the
-weight variants as options:
+``gamma^t`` factor (which would make late steps count for almost nothing; without it the
+direction is no longer the gradient of the discounted objective, Nota and Thomas 2020, "Is
+the policy gradient a gradient?"); and it offers the weight variants as options:
 
-* ``returns="total"``: every step gets the whole episode's return G_0, as in the student's conversation's
-  FrozenLake code. Unbiased, but an action is credited with rewards that came before it.
+* ``returns="total"``: every step gets the whole episode's return G_0 (the simplest
+  FrozenLake code does this). Unbiased, but an action is credited with rewards that came
+  before it.
 * ``returns="reward_to_go"`` (default): step t gets G_t, the return that followed it.
 * ``gamma``: the discount inside G (1.0 = undiscounted).
 * ``normalize=True``: standardise the weights of a batch to mean 0 and std 1.
@@ -103,7 +111,7 @@ def normalize(values, eps: float = 1e-8):
     """``(values - mean) / (std + eps)`` with the population std (a one-element batch gives 0).
 
     Works on numpy arrays and torch tensors. (``torch.std`` defaults to the n - 1 estimate,
-    which is NaN for one value: the tutorial sheet's CartPole code divides by it.)
+    which is NaN for one value: a one-step episode would divide by it.)
     """
     if isinstance(values, torch.Tensor):
         return (values - values.mean()) / (values.std(correction=0) + eps)
@@ -123,6 +131,89 @@ def reinforce_loss(log_probs: torch.Tensor, weights) -> torch.Tensor:
         raise ValueError(f"log_probs has shape {tuple(log_probs.shape)} but weights has shape "
                          f"{tuple(weights.shape)}: give one weight per step")
     return -(log_probs * weights.detach()).sum()
+
+
+def reinforce_update(policy, optimizer, observations, actions, rewards, gamma: float) -> None:
+    """S&B 2nd ed., section 13.3, REINFORCE: Monte-Carlo Policy-Gradient Control (episodic),
+    for one episode: ``theta <- theta + alpha sum_t gamma^t G_t grad ln pi(A_t|S_t, theta)``.
+
+    `policy` maps observations to a `torch.distributions` object (`CategoricalPolicy`);
+    with ``torch.optim.SGD(lr=alpha)`` as `optimizer` this is the box's step, summed over t.
+    """
+    G = returns_to_go(rewards, gamma)                        # G_t for t = 0, ..., T-1
+    discount = gamma ** np.arange(len(G))                    # the box's gamma^t
+    log_probs = policy.distribution(observations).log_prob(torch.as_tensor(actions))
+    loss = reinforce_loss(log_probs, discount * G)           # minus the ascent direction
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+
+
+def reinforce_with_baseline_update(policy, value, optimizer, value_optimizer, observations,
+                                   actions, rewards, gamma: float) -> None:
+    """S&B 2nd ed., section 13.4, REINFORCE with Baseline (episodic), for one episode:
+    ``delta = G_t - v(S_t, w)``, ``w <- w + alpha_w delta grad v(S_t, w)``,
+    ``theta <- theta + alpha_theta gamma^t delta grad ln pi(A_t|S_t, theta)``.
+
+    `value` maps the encoded observations to v(s, w), shape (T, 1).
+    """
+    G = torch.as_tensor(returns_to_go(rewards, gamma), dtype=torch.float32)
+    discount = torch.as_tensor(gamma ** np.arange(len(G)), dtype=torch.float32)
+    v = value(policy.encode(observations)).squeeze(-1)
+    delta = (G - v).detach()
+    value_loss = -(delta * v).sum()                          # its gradient: -delta grad v
+    value_optimizer.zero_grad()
+    value_loss.backward()
+    value_optimizer.step()
+    log_probs = policy.distribution(observations).log_prob(torch.as_tensor(actions))
+    loss = reinforce_loss(log_probs, discount * delta)
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+
+
+def softmax_table_reinforce(env, episodes: int, learning_rate: float = 0.01, gamma: float = 1.0,
+                            returns: str = "total", seed: int = 0):
+    """REINFORCE (S&B 13.3) for a Discrete-state environment with a table of action
+    preferences ``theta[s, a]``, ``pi(a|s) = softmax(theta[s])`` (eq. 13.2 with one-hot
+    features), in numpy: fast, and the same on every computer for the same seed.
+
+    After each episode, one Adam step (Kingma and Ba 2015, unit 07) on the loss
+    ``-sum_t weight_t log pi(A_t|S_t)``, whose gradient for row S_t is
+    ``-weight_t (onehot(A_t) - pi(.|S_t))``; ``weight_t`` is G_0 (``returns="total"``) or G_t
+    (``"reward_to_go"``), without the box's gamma^t, as the agent `REINFORCE`. It is
+    ``REINFORCE(env, hidden_sizes=(), optimizer="adam", ...)`` without the layer's bias.
+
+    Returns ``(theta, history)``: the final table and, per episode, ``(states, actions,
+    rewards)`` as lists.
+    """
+    rng = np.random.default_rng(seed)
+    n_states, n_actions = env.observation_space.n, env.action_space.n
+    theta = np.zeros((n_states, n_actions))
+    m, v = np.zeros_like(theta), np.zeros_like(theta)
+    history = []
+    for episode in range(1, episodes + 1):
+        state, _ = env.reset(seed=seed if episode == 1 else None)
+        states, actions, rewards, done = [], [], [], False
+        while not done:
+            pi = np.exp(theta[state] - theta[state].max())
+            action = min(int(np.searchsorted(np.cumsum(pi / pi.sum()), rng.random())), n_actions - 1)
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            states.append(int(state)), actions.append(action), rewards.append(float(reward))
+            state, done = next_state, terminated or truncated
+        history.append((states, actions, rewards))
+        weights = episode_weights(rewards, gamma, returns)
+        grad = np.zeros_like(theta)
+        for s, a, w in zip(states, actions, weights):
+            if w != 0:                                            # a zero weight adds nothing
+                pi = np.exp(theta[s] - theta[s].max())
+                grad[s] += w * pi / pi.sum()
+                grad[s, a] -= w
+        m = 0.9 * m + 0.1 * grad                                  # Adam, beta1 = 0.9
+        v = 0.999 * v + 0.001 * grad**2                           # beta2 = 0.999
+        m_hat, v_hat = m / (1 - 0.9**episode), v / (1 - 0.999**episode)
+        theta = theta - learning_rate * m_hat / (np.sqrt(v_hat) + 1e-8)
+    return theta, history
 
 
 # --- the agent --------------------------------------------------------------------------------
@@ -404,4 +495,5 @@ class REINFORCE:
 
 
 __all__ = ["returns_to_go", "episode_weights", "normalize", "reinforce_loss",
+           "reinforce_update", "reinforce_with_baseline_update", "softmax_table_reinforce",
            "CategoricalPolicy", "Episode", "REINFORCE", "RETURN_MODES"]

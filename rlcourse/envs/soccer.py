@@ -1,4 +1,4 @@
-"""Two-team grid soccer (the tutorial sheet, question 13), with rules in which the ball really moves."""
+"""Two-team grid soccer (after Littman 1994, with a kick), with rules in which the ball really moves."""
 
 from __future__ import annotations
 
@@ -99,7 +99,7 @@ class GridSoccerEnv(Env):
     * `render_mode`: "ansi" (text) or "rgb_array" (an image, 32 pixels a cell).
 
     ## Version History
-    * v0: Initial version (rlcourse), replacing the tutorial sheet's immobile ball.
+    * v0: Initial version (rlcourse).
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
