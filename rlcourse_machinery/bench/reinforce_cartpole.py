@@ -1,4 +1,4 @@
-"""REINFORCE on CartPole-v1 (the tutorial sheet, question 15): episodes until solved, per seed.
+"""REINFORCE on CartPole-v1 (unit 08, section 7): episodes until solved, per seed.
 
     rlcourse bench reinforce-cartpole --seeds 0 1 2 --json
 
@@ -49,7 +49,8 @@ HELD_OUT_EPISODES = 100
 SOLVED_STREAK = 3           # the stopping rule: this many evaluations in a row at 475 or more
 HELD_OUT_SEED = 50_000      # episodes no evaluation during training starts from
 
-#: the course's best configuration (unit 08 compares it with the simpler variants)
+#: the course's best configuration (unit 08 writes it out as its CARTPOLE arguments and
+#: checks them against the stored runs' config)
 BEST = dict(returns="reward_to_go", gamma=0.99, normalize=True, baseline=True,
             hidden_sizes=(64,), activation="tanh", learning_rate=0.01, baseline_lr=0.01,
             batch_episodes=5, ent_coef=0.0, optimizer="adam")

@@ -1,14 +1,14 @@
-"""REINFORCE on FrozenLake 4x4, not slippery (the student's conversation): learning rates and return variants.
+"""REINFORCE on FrozenLake 4x4, not slippery (unit 08): learning rates and return variants.
 
     rlcourse train reinforce-frozenlake --out rlcourse/data/reinforce --publish
 
-The conversation's algorithm is REINFORCE with the *total* episode return as every step's weight,
+Unit 08's first algorithm is REINFORCE with the *total* episode return as every step's weight,
 no discount, a linear softmax policy on the one-hot state, Adam, one update per episode and
 500 episodes: ``REINFORCE(env, returns="total", gamma=1.0, hidden_sizes=())``. This command
 trains it for each learning rate in ``--lrs`` and each seed, and then the variants in
 `VARIANTS` at learning rate 0.01, and records for every run:
 
-* ``greedy``: 1 if the greedy policy (the conversation's ``test_policy`` takes the argmax) reaches
+* ``greedy``: 1 if the greedy policy (the argmax at every step) reaches
   the goal, else 0 (the lake is deterministic, so one episode decides);
 * ``greedy_loop_state``: the state where the greedy walk loops until the step limit (a
   "stuck" policy), or null if it ends in the goal or a hole;
@@ -82,7 +82,7 @@ def add_arguments(parser):
                         help="learning rates of the sweep (default: 0.001 0.003 0.01 0.03 "
                              "0.1 0.3 1.0)")
     parser.add_argument("--variant-lr", type=float, action=arguments.POSITIVE, default=0.01,
-                        help="learning rate of the variant comparison (0.01, the conversation's)")
+                        help="learning rate of the variant comparison (0.01)")
     parser.add_argument("--seeds", type=int, nargs="+", action=arguments.SEED,
                         default=list(range(12)),
                         help="one run per seed and setting (default: 0 1 ... 11)")

@@ -1,4 +1,4 @@
-"""Grid soccer (the tutorial sheet, question 13): independent REINFORCE for both teams.
+"""Grid soccer (unit 08, section 8): independent REINFORCE for both teams.
 
     rlcourse train reinforce-soccer --out rlcourse/data/reinforce --publish
 
