@@ -1,4 +1,4 @@
-"""Tabular TD and Monte-Carlo control (S&B 2nd ed., sections 5.4, 6.4-6.6).
+"""Tabular TD and Monte-Carlo control (S&B 2nd ed., sections 5.4, 6.4-6.7).
 
 Each learner is one short function that follows its box of pseudo-code line by line: the
 box's lines are the comments on the right. They share only the bookkeeping (`_Run`: the
@@ -28,7 +28,8 @@ from rlcourse.policies import as_schedule, epsilon_greedy
 from rlcourse.tabular.episodes import discrete_spaces, initial_table, run_episode
 
 __all__ = ["q_learning_update", "sarsa_update", "expected_sarsa_update", "greedy_policy",
-           "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control", "run_many"]
+           "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control", "run_many",
+           "double_q_learning_update", "double_q_learning"]
 
 
 # --- one-step updates -------------------------------------------------------------------------
@@ -341,3 +342,66 @@ def run_many(method, make_env, n_runs: int, seed: int = 0, progress: bool = True
     if progress:
         runs = bar(runs, desc=getattr(method, "__name__", "runs"))
     return [method(make_env(), seed=run_seed, **kwargs) for run_seed in runs]
+
+
+# --- Double Q-learning (S&B 6.7) -----------------------------------------------------------------
+
+def double_q_learning_update(Q_learn, Q_value, state, action, reward, next_state, terminated,
+                             alpha, gamma) -> float:
+    """One Double Q-learning step on `Q_learn` (S&B eq. 6.10, section 6.7).
+
+        A* = argmax_a Q_learn(S', a)
+        Q_learn(S,A) <- Q_learn(S,A) + alpha [R + gamma Q_value(S', A*) - Q_learn(S,A)],
+        with the target R alone when S' is terminal.
+
+    One table chooses the next action, the other values it. Updates `Q_learn` in place and
+    returns the TD error.
+    """
+    _check_step(Q_learn, state, action, next_state, terminated, alpha, gamma)
+    if terminated:
+        target = reward
+    else:
+        best = int(np.argmax(Q_learn[next_state]))
+        target = reward + gamma * Q_value[next_state, best]
+    delta = target - Q_learn[state, action]
+    Q_learn[state, action] += alpha * delta
+    return float(delta)
+
+
+def double_q_learning(env, n_episodes: int, alpha=0.1, gamma: float = 1.0, epsilon=0.1,
+                      seed: int = 0, initial_value: float = 0.0, max_steps: int | None = None,
+                      callback=None) -> ControlResult:
+    """Double Q-learning: S&B 2nd ed., section 6.7, box "Double Q-learning, for estimating
+    Q1 ~ Q2 ~ q_*":
+
+        with probability 0.5: Q1(S,A) <- Q1(S,A) + alpha [R + gamma Q2(S', argmax_a Q1(S',a))
+                                                           - Q1(S,A)]
+        else:                 the same with Q1 and Q2 exchanged            (eq. 6.10)
+
+    Q-learning's target max_a Q(S',a) uses the same noisy estimates to choose the best action
+    and to value it, so it is biased upwards (the maximisation bias); here one table
+    chooses and the other, independent of that choice, values. Actions are epsilon-greedy
+    in Q1 + Q2. Arguments as `q_learning` (`callback(episode, Q1)`); the result's Q is
+    (Q1 + Q2) / 2.
+    """
+    run = _Run(env, n_episodes, gamma, seed, None, initial_value, max_steps, callback)
+    alpha, epsilon = _schedules(alpha=alpha, epsilon=epsilon)
+    Q1, rng = run.Q, np.random.default_rng(seed)
+    Q2 = Q1.copy()                                      # Initialize Q1(s, a) and Q2(s, a)
+    for episode in range(n_episodes):                   # Loop for each episode:
+        step_size, eps = alpha(episode), epsilon(episode)
+        state = run.start(episode)                      #   Initialize S
+        while True:                                     #   Loop for each step of episode:
+            action = epsilon_greedy(Q1[state] + Q2[state], eps, rng)  # eps-greedy in Q1 + Q2
+            next_state, reward, terminated, truncated, _ = env.step(action)  # Take A; R, S'
+            if rng.random() < 0.5:                      #     With 0.5 probability:
+                double_q_learning_update(Q1, Q2, state, action, reward, next_state,
+                                         terminated, step_size, gamma)
+            else:                                       #     else: the same, Q1 and Q2 swapped
+                double_q_learning_update(Q2, Q1, state, action, reward, next_state,
+                                         terminated, step_size, gamma)
+            state = next_state                          #     S <- S'
+            if run.over(reward, terminated, truncated):  #   until S is terminal
+                break
+    run.Q = (Q1 + Q2) / 2
+    return run.result()

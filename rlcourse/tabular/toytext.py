@@ -1,5 +1,6 @@
-"""A Gymnasium toy-text environment stepped from its own transition table, and the
-vectorised evaluation of a fixed policy on it (thousands of episodes at once)."""
+"""A Gymnasium toy-text environment stepped from its own transition table, the vectorised
+evaluation of a fixed policy on it (thousands of episodes at once), and FrozenLake's two
+standard maps with the best success any policy can reach on them."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import numpy as np
 
 from rlcourse.tabular.episodes import Episode, discrete_spaces, run_episode
 
-__all__ = ["ToyTextModel", "Evaluation", "evaluate", "evaluate_with_env", "greedy_path"]
+__all__ = ["ToyTextModel", "Evaluation", "evaluate", "evaluate_with_env", "greedy_path",
+           "FROZENLAKE_MAPS", "make_frozenlake", "best_success_within_limit",
+           "stationary_success"]
 
 
 class ToyTextModel:
@@ -213,3 +216,48 @@ def greedy_path(env, policy, max_steps: int = 1000) -> Episode:
         if terminated:
             return Episode(states, rewards, actions, True)
     return Episode(states, rewards, actions, False)
+
+
+# --- FrozenLake's standard maps, and how well any policy can do on them ------------------------
+
+#: map size -> (Gymnasium id, its time limit in steps). ``FrozenLake8x8-v1`` has 200 steps;
+#: ``gymnasium.make("FrozenLake-v1", map_name="8x8")`` keeps the 4x4 id's 100.
+FROZENLAKE_MAPS = {"4x4": ("FrozenLake-v1", 100), "8x8": ("FrozenLake8x8-v1", 200)}
+
+
+def make_frozenlake(size: str, **kwargs):
+    """``gymnasium.make`` of the standard slippery lake of `size` ("4x4" or "8x8")."""
+    import gymnasium
+
+    if size not in FROZENLAKE_MAPS:
+        raise ValueError(f"size must be one of {sorted(FROZENLAKE_MAPS)}, got {size!r}")
+    return gymnasium.make(FROZENLAKE_MAPS[size][0], **kwargs)
+
+
+def best_success_within_limit(env) -> float:
+    """The best probability of reaching the goal before the time limit, over all policies.
+
+    Finite-horizon value iteration (`rlcourse.dp.finite_horizon_value_iteration`) on the
+    environment's own table ``env.unwrapped.P``, with the horizon of its time limit: with a
+    reward of 1 for the goal and 0 otherwise, V[0, s] is the largest probability of reaching
+    the goal from s within the limit. The optimal policy may depend on the time left.
+    """
+    from rlcourse import dp, mdp
+
+    horizon = env.spec.max_episode_steps
+    if horizon is None:
+        raise ValueError(f"{env.spec.id} has no time limit: use rlcourse.dp.value_iteration")
+    result = dp.finite_horizon_value_iteration(mdp.from_gymnasium(env), horizon)
+    return float(result.V[0] @ env.unwrapped.initial_state_distrib)
+
+
+def stationary_success(env, gamma: float, n_episodes: int = 10_000, seed: int = 1) -> float:
+    """Success rate within the time limit of value iteration's policy for discount `gamma`.
+
+    The policy a perfect tabular learner with this `gamma` converges to (the same action in a
+    state whatever the time), measured on `n_episodes` seeded episodes with `evaluate`.
+    """
+    from rlcourse import dp, mdp
+
+    best = dp.value_iteration(mdp.from_gymnasium(env), gamma, theta=1e-12, keep_history=False)
+    return evaluate(env, best.policy, n_episodes, seed=seed).success_rate

@@ -24,15 +24,14 @@ times the second.
 import sys
 import time
 
-import gymnasium as gym
-
-from rlcourse import dp, mdp, policies, tabular
+from rlcourse import policies, tabular
+from rlcourse.tabular import toytext
 
 from rlcourse_machinery import arguments
 from rlcourse.errors import UsageError
 
 
-MAPS = {"4x4": ("FrozenLake-v1", 100), "8x8": ("FrozenLake8x8-v1", 200)}
+MAPS = toytext.FROZENLAKE_MAPS           # the maps, the optimum: one home, in the library
 TARGETS = {"4x4": 0.72, "8x8": 0.88}
 SECONDS_TARGET = 30.0
 
@@ -69,23 +68,17 @@ def add_arguments(parser):
 
 
 def make(size):
-    env_id, _ = MAPS[size]
-    return gym.make(env_id)
+    return toytext.make_frozenlake(size)
 
 
 def optimum(size) -> float:
     """The best success probability within the time limit (finite-horizon DP)."""
-    env_id, horizon = MAPS[size]
-    env = gym.make(env_id)
-    result = dp.finite_horizon_value_iteration(mdp.from_gymnasium(env), horizon)
-    return float(result.V[0] @ env.unwrapped.initial_state_distrib)
+    return toytext.best_success_within_limit(make(size))
 
 
 def stationary_optimum(size, gamma, seed=1) -> float:
     """Success within the time limit of value iteration's (stationary) policy for `gamma`."""
-    env = make(size)
-    best = dp.value_iteration(mdp.from_gymnasium(env), gamma, theta=1e-12, keep_history=False)
-    return tabular.evaluate(env, best.policy, EVALUATION_EPISODES, seed=seed).success_rate
+    return toytext.stationary_success(make(size), gamma, EVALUATION_EPISODES, seed=seed)
 
 
 def train(method_name, size, seed=0, episodes_scale=1.0, callback=None):

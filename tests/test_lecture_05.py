@@ -1,0 +1,41 @@
+"""Unit 05's numbers, kept here so the lecture can assert only what its prose claims."""
+
+import numpy as np
+import pytest
+
+from rlcourse import data, policies, tabular
+from rlcourse.tabular import toytext
+
+
+def test_frozenlake_optima_are_the_course_numbers():
+    optimum = {size: toytext.best_success_within_limit(toytext.make_frozenlake(size))
+               for size in toytext.FROZENLAKE_MAPS}
+    assert round(optimum["4x4"], 4) == 0.7442 and round(optimum["8x8"], 4) == 0.9132
+    assert toytext.stationary_success(toytext.make_frozenlake("4x4"), 0.99) == 0.7365
+
+
+def test_the_lectures_explicit_4x4_call_is_the_stored_table():
+    # the call the lecture shows, hyperparameters written out, learns the stored table exactly
+    n_episodes, decay = 20_000, 16_000
+    result = tabular.q_learning(tabular.ToyTextModel(toytext.make_frozenlake("4x4")), n_episodes,
+                                alpha=policies.linear_schedule(0.1, 0.01, decay), gamma=0.99,
+                                epsilon=policies.linear_schedule(1.0, 0.0, decay), seed=0)
+    tables = data.load("frozenlake", "frozenlake_tables.npz")
+    assert np.array_equal(result.Q, tables["q_learning_4x4"])
+    evaluation = tabular.evaluate(toytext.make_frozenlake("4x4"), result.policy, 10_000, seed=1)
+    assert evaluation.success_rate == pytest.approx(0.7365, abs=1e-4)
+
+
+def test_the_8x8_table_is_within_0021_of_the_optimum():
+    tables = data.load("frozenlake", "frozenlake_tables.npz")
+    lake = toytext.make_frozenlake("8x8")
+    success = tabular.evaluate(lake, tabular.greedy_policy(tables["q_learning_8x8"]), 10_000,
+                               seed=1).success_rate
+    assert success == pytest.approx(0.8920, abs=1e-4)
+    assert round(toytext.best_success_within_limit(lake) - success, 4) == 0.0212
+
+
+def test_make_frozenlake_names_the_sizes():
+    assert toytext.make_frozenlake("8x8").spec.max_episode_steps == 200
+    with pytest.raises(ValueError, match="4x4"):
+        toytext.make_frozenlake("5x5")
