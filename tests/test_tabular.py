@@ -457,3 +457,32 @@ def test_grid_plots_draw_and_check_their_input():
     with pytest.raises(ValueError, match="same length"):
         grid_plots.lake_map(["SF", "F"])
     plt.close(fig)
+
+
+# --- Double Q-learning (S&B 6.7) ---------------------------------------------------------------
+
+def test_double_q_learning_update_chooses_with_one_table_and_values_with_the_other():
+    from rlcourse.tabular.control import double_q_learning_update
+
+    Q1 = np.array([[0.0, 0.0], [1.0, 5.0]])
+    Q2 = np.array([[0.0, 0.0], [3.0, -2.0]])
+    # Q1 picks action 1 in state 1 (5.0); Q2 values it: -2.0
+    delta = double_q_learning_update(Q1, Q2, 0, 0, 1.0, 1, False, 0.5, 0.9)
+    assert delta == pytest.approx(1.0 + 0.9 * -2.0) and Q1[0, 0] == pytest.approx(0.5 * delta)
+    assert Q2[0, 0] == 0.0                                  # the other table is not touched
+    delta = double_q_learning_update(Q1, Q2, 0, 1, 2.0, 1, True, 0.5, 0.9)
+    assert delta == 2.0 and Q1[0, 1] == 1.0                 # terminal: the reward alone
+    with pytest.raises(ValueError):
+        double_q_learning_update(Q1, Q2, 0, 0, 1.0, 1, False, 0.0, 0.9)
+
+
+def test_double_q_learning_learns_the_cliff_and_is_reproducible():
+    from rlcourse.tabular.control import double_q_learning
+
+    model = tb.ToyTextModel("CliffWalking-v1")
+    first = double_q_learning(model, 300, alpha=0.5, gamma=1.0, epsilon=0.1, seed=3)
+    again = double_q_learning(model, 300, alpha=0.5, gamma=1.0, epsilon=0.1, seed=3)
+    assert np.array_equal(first.Q, again.Q) and np.array_equal(first.returns, again.returns)
+    assert first.returns.shape == (300,) and first.terminated.all()
+    path = tb.greedy_path(model, first.policy, max_steps=100)
+    assert path.terminated and path.total_reward > -20          # reaches G, never falls
