@@ -9,8 +9,7 @@ every function that draws actions takes the names of the actions in order:
 
     FROZENLAKE_ACTIONS = ("left", "down", "right", "up")     # Gymnasium FrozenLake-v1
     CLIFF_ACTIONS      = ("up", "right", "down", "left")     # Gymnasium CliffWalking-v1
-    CONVERSATION_ACTIONS = ("up", "down", "left", "right")   # the student's conversation's lake
-    SEED_ACTIONS       = CONVERSATION_ACTIONS                  # its older name
+    HAND_BUILT_LAKE_ACTIONS = ("up", "down", "left", "right")  # unit 05's lake in numpy
 
 Each function draws on a matplotlib axis and returns it; titles and labels are set, and
 `plt.show()` is left to the notebook.
@@ -22,8 +21,7 @@ from matplotlib.collections import PolyCollection
 
 FROZENLAKE_ACTIONS = ("left", "down", "right", "up")
 CLIFF_ACTIONS = ("up", "right", "down", "left")
-CONVERSATION_ACTIONS = ("up", "down", "left", "right")
-SEED_ACTIONS = CONVERSATION_ACTIONS
+HAND_BUILT_LAKE_ACTIONS = ("up", "down", "left", "right")
 
 # (dx, dy) on screen, with y growing downwards as rows do
 _DIRECTIONS = {"left": (-1, 0), "right": (1, 0), "up": (0, -1), "down": (0, 1)}

@@ -22,8 +22,8 @@ class ToyTextModel:
     ``ToyTextModel("FrozenLake-v1", map_name="8x8")``) reads ``env.unwrapped.P``, the
     start distribution and the time limit, and offers the environment's ``reset``/``step``
     without wrappers: the same random draws in the same order as the environment, so for
-    the same seed and actions the trajectories are identical (tests/test_tabular.py checks
-    this), at a fraction of the cost per step. `evaluate` uses its arrays to run many
+    the same seed and actions the trajectories are identical, at a fraction of the cost per
+    step. `evaluate` uses its arrays to run many
     episodes at once.
 
     Arrays, with K the largest number of outcomes of any (state, action):
