@@ -39,3 +39,19 @@ def test_make_frozenlake_names_the_sizes():
     assert toytext.make_frozenlake("8x8").spec.max_episode_steps == 200
     with pytest.raises(ValueError, match="4x4"):
         toytext.make_frozenlake("5x5")
+
+
+@pytest.mark.slow          # 30,000 episodes on 8x8: about 8 s of CPU each
+def test_the_8x8_call_shown_in_the_lecture_is_the_stored_table():
+    result = tabular.q_learning(tabular.ToyTextModel(toytext.make_frozenlake("8x8")), 30_000,
+                                alpha=policies.linear_schedule(0.1, 0.01, 24_000), gamma=0.995,
+                                epsilon=policies.linear_schedule(1.0, 0.0, 24_000), seed=0)
+    assert np.array_equal(result.Q, data.load("frozenlake", "frozenlake_tables.npz")["q_learning_8x8"])
+
+
+@pytest.mark.slow
+def test_sarsa_8x8_call_shown_in_unit_06_is_the_stored_table():
+    result = tabular.sarsa(tabular.ToyTextModel(toytext.make_frozenlake("8x8")), 30_000,
+                           alpha=policies.linear_schedule(0.1, 0.01, 30_000), gamma=0.995,
+                           epsilon=policies.harmonic_schedule(1000), seed=0)
+    assert np.array_equal(result.Q, data.load("frozenlake", "frozenlake_tables.npz")["sarsa_8x8"])
