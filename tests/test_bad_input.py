@@ -542,9 +542,9 @@ LIBRARY_CASES += [
 
 def _sheet(make):
     def call():
-        from rlcourse.bandits import sheet
+        from rlcourse.bandits import single_run
 
-        return make(sheet)
+        return make(single_run)
     return call
 
 
@@ -650,7 +650,7 @@ def test_refused_learners_take_no_step_and_updates_change_no_table():
     """Checked before any work: the environment is never reset or stepped, Q keeps its
     values, a refused pull draws no random number."""
     from rlcourse import tabular
-    from rlcourse.bandits.sheet import MultiArmedBandit
+    from rlcourse.bandits.single_run import MultiArmedBandit
 
     env = _CountingEnv()
     for kwargs in (dict(alpha=-1), dict(gamma=2), dict(epsilon=NAN)):

@@ -8,8 +8,8 @@ import pytest
 from rlcourse import bandits
 from rlcourse.bandits import (UCB, UCB1, BernoulliTestbed, BernoulliThompson, EpsilonGreedy,
                               EpsilonGreedyAgent, GaussianTestbed, GaussianThompson,
-                              GradientBandit, MultiArmedBandit, ThompsonSamplingAgent,
-                              UCB1Agent, play, simulate)
+                              GradientBandit, MultiArmedBandit, RandomWalkTestbed,
+                              ThompsonSamplingAgent, UCB1Agent, play, simulate)
 
 
 # --- testbeds and simulate ----------------------------------------------------------------
@@ -33,6 +33,40 @@ def test_bernoulli_testbed_pays_zero_or_one_with_its_probabilities():
     rewards = testbed.pull(np.zeros(20000, dtype=int), np.random.default_rng(0))
     assert set(np.unique(rewards)) <= {0.0, 1.0}
     assert abs(rewards.mean() - testbed.q_star[:, 0].mean()) < 0.01
+
+
+def test_random_walk_testbed_starts_equal_and_walks_with_the_given_std():
+    """S&B Exercise 2.5: q*(a) = 0 for all a, then N(0, 0.01^2) increments every step."""
+    testbed = RandomWalkTestbed(k=10, runs=5000, seed=0)
+    assert np.array_equal(testbed.q_star, np.zeros((5000, 10)))
+    testbed.drift()
+    assert abs(testbed.q_star.std() - 0.01) < 0.0005
+    for _ in range(99):
+        testbed.drift()
+    assert abs(testbed.q_star.std() - 0.1) < 0.005          # sqrt(100) x 0.01
+    testbed.reset()
+    assert np.array_equal(testbed.q_star, np.zeros((5000, 10)))
+
+
+def test_simulate_resets_a_drifting_testbed_and_scores_against_the_current_values():
+    testbed = RandomWalkTestbed(k=5, runs=300, walk_std=0.1, seed=1)
+    first = simulate(EpsilonGreedy(0.1), testbed, steps=50, seed=2)
+    after = testbed.q_star.copy()
+    again = simulate(EpsilonGreedy(0.1), testbed, steps=50, seed=2)
+    assert np.array_equal(first.rewards, again.rewards)     # the same walk, from the start
+    assert np.array_equal(after, testbed.q_star)
+    assert first.optimal[:, 0].all() and (first.regret[:, 0] == 0).all()  # all equal at t = 1
+    assert not first.optimal[:, -1].all() and (first.regret >= 0).all()
+    still = RandomWalkTestbed(k=5, runs=300, walk_std=0.0, seed=1)
+    assert (simulate(EpsilonGreedy(0.1), still, 20, seed=2).regret == 0).all()
+
+
+def test_constant_step_size_tracks_a_nonstationary_problem_better_exercise_2_5():
+    testbed = RandomWalkTestbed(runs=300, seed=0)
+    averages = simulate(EpsilonGreedy(0.1), testbed, 3000, seed=1)
+    constant = simulate(EpsilonGreedy(0.1, alpha=0.1), testbed, 3000, seed=1)
+    assert constant.rewards[:, -1000:].mean() > averages.rewards[:, -1000:].mean() + 0.1
+    assert constant.optimal[:, -1000:].mean() > averages.optimal[:, -1000:].mean() + 0.1
 
 
 def test_simulate_shapes_and_the_same_seed_gives_the_same_numbers():
@@ -212,7 +246,7 @@ def test_thompson_has_lower_regret_than_epsilon_greedy_on_bernoulli_arms():
     assert thompson < 0.6 * greedy
 
 
-# --- the sheet's single-run agents -----------------------------------------------------------
+# --- the single-run agents -----------------------------------------------------------------
 
 def test_single_run_agents_play_and_learn_the_best_arm():
     for make in (lambda: EpsilonGreedyAgent(5, 0.1, seed=1), lambda: UCB1Agent(5, seed=1),

@@ -133,7 +133,7 @@ class UCB1(UCB):
 
     with n the number of plays so far (n = t - 1 at step t), i.e. `UCB` with c = sqrt 2 and
     ln n in place of S&B's ln t. Untried arms are played first, in random order. The
-    vectorised form of the sheet's `UCB1Agent`.
+    vectorised form of `UCB1Agent`.
     """
 
     _params = ()

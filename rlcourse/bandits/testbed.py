@@ -22,7 +22,7 @@ import numpy as np
 
 from rlcourse import validate
 
-__all__ = ["GaussianTestbed", "BernoulliTestbed", "Simulation", "simulate"]
+__all__ = ["GaussianTestbed", "RandomWalkTestbed", "BernoulliTestbed", "Simulation", "simulate"]
 
 
 class GaussianTestbed:
@@ -51,12 +51,50 @@ class GaussianTestbed:
         return f"GaussianTestbed(k={self.k}, runs={self.runs})"
 
 
+class RandomWalkTestbed(GaussianTestbed):
+    """A nonstationary testbed, S&B section 2.5 (Exercise 2.5): the true values move.
+
+    All q*(a) start equal, at 0, and take independent random walks: after every step each
+    q*(a) of each run gains an increment ~ N(0, walk_std^2) (walk_std = 0.01 in the book).
+    Rewards are ``R ~ N(q*(A), 1)`` as in `GaussianTestbed`. `simulate` calls `reset`
+    before the first step and `drift` after every step; the walk comes from the testbed's
+    own seed, so agents compared on one testbed face the same walks.
+
+    Arguments:
+        k: number of arms (10 in the book).
+        runs: number of independent problems.
+        walk_std: standard deviation of each step's increment (0.01).
+        seed: seed of the random walks.
+    """
+
+    def __init__(self, k: int = 10, runs: int = 2000, walk_std: float = 0.01, seed=None):
+        self.k = validate.positive_int("k", k)
+        self.runs = validate.positive_int("runs", runs)
+        self.walk_std = validate.number("walk_std", walk_std, low=0,
+                                        fix="the walk's step is a standard deviation >= 0, "
+                                            "e.g. 0.01")
+        self.seed = seed
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start: every q*(a) = 0, the walk's generator seeded afresh."""
+        self.walk_rng = np.random.default_rng(self.seed)
+        self.q_star = np.zeros((self.runs, self.k))
+
+    def drift(self) -> None:
+        """One step of the random walk: q*(a) += N(0, walk_std^2) for every arm and run."""
+        self.q_star += self.walk_std * self.walk_rng.standard_normal(self.q_star.shape)
+
+    def __repr__(self):
+        return f"RandomWalkTestbed(k={self.k}, runs={self.runs}, walk_std={self.walk_std})"
+
+
 class BernoulliTestbed:
-    """`runs` independent k-armed Bernoulli bandits, as in the tutorial sheet (question 1).
+    """`runs` independent k-armed Bernoulli bandits (the `MultiArmedBandit` of each run).
 
     Arm ``a`` pays 1 with probability ``p(a)`` and 0 otherwise; the probabilities are drawn
-    once per run, ``p(a) ~ Uniform(0, 1)`` (the sheet's ``np.random.rand(k)``). Its true
-    values ``q_star`` are these probabilities.
+    once per run, ``p(a) ~ Uniform(0, 1)``. Its true values ``q_star`` are these
+    probabilities.
     """
 
     def __init__(self, k: int = 10, runs: int = 2000, seed=None):
@@ -95,7 +133,9 @@ def simulate(agent, testbed, steps: int, seed=None) -> Simulation:
     (``agent.update(actions, rewards)``). `seed` seeds both the agent's random choices and
     the reward noise (two independent streams spawned from it); the true values come from
     the testbed's own seed, so agents compared with the same testbed face the same
-    problems, as in S&B's figures.
+    problems, as in S&B's figures. A nonstationary testbed (one with ``drift()``, such as
+    `RandomWalkTestbed`) is reset first and drifts after every step; `optimal` and `regret`
+    are then measured against the true values of that step.
     """
     steps = validate.positive_int("steps", steps)
     for verb in ("reset", "act", "update"):
@@ -104,6 +144,9 @@ def simulate(agent, testbed, steps: int, seed=None) -> Simulation:
                             f"reset(runs, k, rng), act() and update(actions, rewards) "
                             f"(the single-run agents go with `play` instead)")
     agent_rng, reward_rng = np.random.default_rng(seed).spawn(2)
+    drifts = callable(getattr(testbed, "drift", None))
+    if drifts:
+        testbed.reset()
     runs, q_star = testbed.runs, testbed.q_star
     rows = np.arange(runs)
     best_value = q_star.max(axis=1)
@@ -119,4 +162,9 @@ def simulate(agent, testbed, steps: int, seed=None) -> Simulation:
         rewards[t] = reward
         optimal[t] = is_best[rows, actions]
         regret[t] = best_value - q_star[rows, actions]
+        if drifts:
+            testbed.drift()
+            q_star = testbed.q_star
+            best_value = q_star.max(axis=1)
+            is_best = q_star == best_value[:, None]
     return Simulation(rewards.T, optimal.T, regret.T)

@@ -1,12 +1,12 @@
-"""The tutorial sheet's single-run bandit agents (question 1), fixed.
+"""Single-run bandit agents: one agent, one bandit, one pull at a time.
 
-`MultiArmedBandit`, `EpsilonGreedyAgent`, `UCB1Agent`, `ThompsonSamplingAgent` with
-``select_arm()`` / ``update(arm, reward)``, and `play`, the readable agent-bandit loop.
-They fix the sheet's bugs: ties in argmax are broken at random (`rlcourse.policies.greedy`;
-the sheet's ``np.argmax`` always picks the first of equal arms), and every random number
-comes from a seeded `numpy.random.Generator`, so a run can be repeated exactly. The
-vectorised agents of the testbed (`rlcourse.bandits.agents`) are the same methods for
-2000 runs at once.
+`MultiArmedBandit` (Bernoulli arms), `EpsilonGreedyAgent`, `UCB1Agent` and
+`ThompsonSamplingAgent`, each with ``select_arm()`` / ``update(arm, reward)``, and `play`,
+the agent-bandit loop (choose, pull, learn). Ties in argmax are broken at random
+(`rlcourse.policies.greedy`; a bare ``np.argmax`` always picks the first of equal arms, S&B
+section 2.2), and every random number comes from a seeded `numpy.random.Generator`, so a
+run can be repeated exactly. The vectorised agents of the testbed
+(`rlcourse.bandits.agents`) are the same methods for 2000 runs at once.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def _check_update(k, arm, reward):
 
 
 class MultiArmedBandit:
-    """The sheet's bandit: k arms paying 1 with probability probs[a] ~ Uniform(0, 1), else 0."""
+    """A Bernoulli bandit: k arms paying 1 with probability probs[a] ~ Uniform(0, 1), else 0."""
 
     def __init__(self, k: int, seed=None):
         self.k = validate.positive_int("k", k)
@@ -47,16 +47,17 @@ class MultiArmedBandit:
 
 
 class EpsilonGreedyAgent:
-    """The sheet's epsilon-greedy agent with sample averages (S&B section 2.4's box).
+    """Epsilon-greedy with sample averages (S&B section 2.4, "A simple bandit algorithm").
 
-    Fixed: ties in argmax broken at random, random numbers from a seeded generator.
+    With probability eps a random arm, otherwise argmax Q (ties at random); after reward R
+    for arm A: N(A) += 1, Q(A) += (R - Q(A)) / N(A) (eq. 2.3).
     """
 
     def __init__(self, k: int, eps: float, seed=None):
         self.k, self.eps = validate.positive_int("k", k), validate.probability("eps", eps)
         self.rng = np.random.default_rng(seed)
-        self.counts = np.zeros(k)   # N(a), the sheet's self.c
-        self.values = np.zeros(k)   # Q(a), the sheet's self.v
+        self.counts = np.zeros(k)   # N(a)
+        self.values = np.zeros(k)   # Q(a)
 
     def select_arm(self) -> int:
         return epsilon_greedy(self.values, self.eps, self.rng)
@@ -68,13 +69,12 @@ class EpsilonGreedyAgent:
 
 
 class UCB1Agent:
-    """The sheet's UCB1 agent (Auer et al. 2002): try each arm once, then play
+    """UCB1 (Auer, Cesa-Bianchi and Fischer 2002, Figure 1): try each arm once, then play
     ``argmax_a Q(a) + sqrt(2 ln n / N(a))`` with n the number of plays so far.
 
-    The sheet's ``self.t`` counts updates, which is exactly Auer's n as long as every
-    ``select_arm`` is followed by its ``update`` (S&B's eq. 2.10 uses the step number
-    t = n + 1). Fixed: the untried arms are tried in random order rather than 0, 1, 2, ...,
-    and ties are broken at random.
+    ``self.t`` counts updates, which is Auer's n as long as every ``select_arm`` is
+    followed by its ``update`` (S&B's eq. 2.10 uses the step number t = n + 1). The untried
+    arms are tried in random order, and ties are broken at random.
     """
 
     def __init__(self, k: int, seed=None):
@@ -96,18 +96,17 @@ class UCB1Agent:
 
 
 class ThompsonSamplingAgent:
-    """The sheet's Beta-Bernoulli Thompson sampling agent (uniform Beta(1, 1) priors).
+    """Beta-Bernoulli Thompson sampling (Thompson 1933), uniform Beta(1, 1) priors.
 
     ``select_arm`` draws theta(a) ~ Beta(successes + 1, failures + 1) per arm and plays the
-    largest; ``update`` counts the reward (0 or 1) as a success or a failure. The sheet's
-    version is right; here it draws from a seeded generator.
+    largest; ``update`` counts the reward (0 or 1) as a success or a failure.
     """
 
     def __init__(self, k: int, seed=None):
         self.k = validate.positive_int("k", k)
         self.rng = np.random.default_rng(seed)
-        self.alpha = np.ones(k)   # 1 + successes, the sheet's self.s
-        self.beta = np.ones(k)    # 1 + failures, the sheet's self.f
+        self.alpha = np.ones(k)   # 1 + successes
+        self.beta = np.ones(k)    # 1 + failures
 
     def select_arm(self) -> int:
         return greedy(self.rng.beta(self.alpha, self.beta), self.rng)
@@ -132,8 +131,7 @@ def _check_arms(agent, bandit):
 def play(agent, bandit, steps: int) -> np.ndarray:
     """Run one single-run agent on one bandit for `steps` pulls; return the rewards.
 
-    The readable form of the sheet's one-liner
-    ``rewards = [agent.update(a := agent.select_arm(), r := bandit.pull(a)) or r ...]``.
+    Each step, in order: choose an arm, pull it, learn from the reward.
     """
     rewards = np.zeros(validate.positive_int("steps", steps))
     _check_arms(agent, bandit)
