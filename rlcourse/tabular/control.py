@@ -328,6 +328,95 @@ def mc_control(env, n_episodes: int, epsilon=0.1, gamma: float = 1.0, seed: int 
     return run.result()
 
 
+def mc_exploring_starts(env, n_episodes: int, start_states, gamma: float = 1.0,
+                        seed: int = 0, policy=None, Q=None, initial_value: float = 0.0,
+                        max_steps: int | None = None, callback=None) -> ControlResult:
+    """Monte Carlo control with exploring starts: S&B 2nd ed., section 5.3, box "Monte
+    Carlo ES (Exploring Starts), for estimating pi = pi_*".
+
+    Every episode starts from a pair (S_0, A_0) drawn uniformly, S_0 from `start_states`
+    (the environment must accept ``reset(options={"state": S_0})``), and then follows the
+    deterministic greedy policy pi. At the first occurrence of each pair, Q(S_t, A_t)
+    becomes the average of its returns (eq. 2.3) and pi(S_t) <- argmax_a Q(S_t, a), the
+    lowest-numbered of tied actions. `policy` is the initial pi (one action per state; all
+    0 if None). Arguments and result otherwise as `q_learning`.
+    """
+    run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
+    Q, N, rng = run.Q, np.zeros(run.Q.shape), np.random.default_rng(seed)
+    pi = np.zeros(len(Q), dtype=int) if policy is None else np.array(policy, dtype=int)
+    starts = rng.choice(np.asarray(start_states, dtype=int), size=n_episodes)
+    first_actions = rng.integers(Q.shape[1], size=n_episodes)
+    for episode in range(n_episodes):                   # Loop forever (for each episode):
+        state, _ = env.reset(seed=seed if episode == 0 else None,  # Choose S_0, A_0
+                             options={"state": int(starts[episode])})  # randomly (all > 0)
+        action, pairs, rewards = int(first_actions[episode]), [], []
+        while True:                                     #   Generate an episode from S_0, A_0
+            next_state, reward, terminated, truncated, _ = env.step(action)  # following pi
+            pairs.append((state, action)); rewards.append(reward)
+            if terminated or truncated or len(rewards) == max_steps:
+                break
+            state, action = next_state, int(pi[next_state])
+        G, first = 0.0, {}                              #   G <- 0
+        for t, pair in enumerate(pairs):
+            first.setdefault(pair, t)
+        for t in range(len(pairs) - 1, -1, -1):         #   Loop for each step t = T-1 ... 0:
+            G = gamma * G + rewards[t]                  #     G <- gamma G + R_{t+1}
+            if first[pairs[t]] != t:                    #     Unless (S_t, A_t) appears earlier:
+                continue
+            s, a = pairs[t]                             #       Append G to Returns(S_t, A_t)
+            N[s, a] += 1                                #       Q(S_t, A_t) <- average(Returns)
+            Q[s, a] += (G - Q[s, a]) / N[s, a]
+            pi[s] = Q[s].argmax()                       #       pi(S_t) <- argmax_a Q(S_t, a)
+        run.record(episode, sum(rewards), len(rewards), terminated)
+    return run.result()
+
+
+def off_policy_mc_control(env, n_episodes: int, epsilon: float = 1.0, gamma: float = 1.0,
+                          seed: int = 0, Q=None, initial_value: float = 0.0,
+                          max_steps: int | None = None, callback=None) -> ControlResult:
+    """Off-policy Monte Carlo control: S&B 2nd ed., section 5.7, box "Off-policy MC
+    control, for estimating pi = pi_*", with weighted importance sampling.
+
+    The target policy pi is greedy in Q (the lowest-numbered of tied actions). Each episode
+    is played by a soft behaviour policy b: pi's action with probability 1 - epsilon, a
+    uniformly random action otherwise (``epsilon=1``: uniformly random), so that
+    b(a|s) = epsilon / |A| + (1 - epsilon) [a = pi(s)]. Backwards through the episode:
+
+        G <- gamma G + R_{t+1};  C(S_t,A_t) <- C(S_t,A_t) + W
+        Q(S_t,A_t) <- Q(S_t,A_t) + W / C(S_t,A_t) [G - Q(S_t,A_t)];  pi(S_t) <- argmax_a Q
+        if A_t != pi(S_t): the rest of the episode has weight 0, stop;  W <- W / b(A_t|S_t)
+
+    (pi(A_t|S_t) = 1 for the greedy action). Arguments and result otherwise as `q_learning`;
+    `returns` are the behaviour policy's.
+    """
+    run = _Run(env, n_episodes, gamma, seed, Q, initial_value, max_steps, callback)
+    epsilon = validate.probability("epsilon", epsilon)
+    Q, C, rng = run.Q, np.zeros(run.Q.shape), np.random.default_rng(seed)
+    n_actions = Q.shape[1]
+    pi = Q.argmax(axis=1).tolist()                      # pi(s) <- argmax_a Q(s, a)
+
+    def behave(state, rng):                             # b: any soft policy
+        return int(rng.integers(n_actions)) if rng.random() < epsilon else int(pi[state])
+
+    for episode in range(n_episodes):                   # Loop forever (for each episode):
+        trajectory = run_episode(env, behave, rng, seed=seed if episode == 0 else None,
+                                 max_steps=max_steps)   #   Generate an episode using b
+        b = [epsilon / n_actions + (1 - epsilon) * (a == pi[s])   # b(A_t|S_t) as played
+             for s, a in zip(trajectory.states, trajectory.actions)]
+        G, W = 0.0, 1.0                                 #   G <- 0; W <- 1
+        for t in range(len(trajectory) - 1, -1, -1):    #   Loop for each step t = T-1 ... 0:
+            s, a = trajectory.states[t], trajectory.actions[t]
+            G = gamma * G + trajectory.rewards[t]       #     G <- gamma G + R_{t+1}
+            C[s, a] += W                                #     C(S_t, A_t) <- C + W
+            Q[s, a] += W / C[s, a] * (G - Q[s, a])      #     Q <- Q + W / C [G - Q]
+            pi[s] = int(Q[s].argmax())                  #     pi(S_t) <- argmax_a Q(S_t, a)
+            if a != pi[s]:                              #     If A_t != pi(S_t): exit loop
+                break
+            W /= b[t]                                   #     W <- W / b(A_t|S_t)
+        run.record(episode, sum(trajectory.rewards), len(trajectory), trajectory.terminated)
+    return run.result()
+
+
 def run_many(method, make_env, n_runs: int, seed: int = 0, progress: bool = True,
              **kwargs) -> list:
     """`n_runs` independent runs of a control `method` (e.g. `sarsa`), seeds seed .. seed+n-1.

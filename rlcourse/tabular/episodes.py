@@ -8,8 +8,8 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["Episode", "run_episode", "discounted_returns", "learning_curve", "initial_table",
-           "discrete_spaces"]
+__all__ = ["Episode", "run_episode", "random_walk", "discounted_returns", "learning_curve",
+           "initial_table", "discrete_spaces"]
 
 
 @dataclass
@@ -58,6 +58,27 @@ def run_episode(env, policy, rng: np.random.Generator, seed: int | None = None,
         if terminated or truncated:
             break
     return Episode(states, rewards, actions, bool(terminated))
+
+
+def random_walk(n_states: int, n_episodes: int, rng: np.random.Generator,
+                left_reward: float = 0.0) -> list:
+    """`n_episodes` episodes of S&B's random walk (Example 6.2, 5 states; section 7.1, 19).
+
+    States 1 .. n_states lie in a row between two terminal states, 0 on the left and
+    n_states + 1 on the right. Every episode starts in the middle and steps left or right
+    with probability 1/2 each; leaving on the right pays +1, on the left `left_reward`
+    (0 in Example 6.2, -1 in section 7.1), every other step 0. Actions: 0 left, 1 right.
+    """
+    episodes = []
+    for _ in range(n_episodes):
+        state, states, actions = (n_states + 1) // 2, [(n_states + 1) // 2], []
+        while 0 < state <= n_states:
+            action = int(rng.random() < 0.5)
+            state += 1 if action else -1
+            states.append(state); actions.append(action)
+        last = 1.0 if state > n_states else float(left_reward)
+        episodes.append(Episode(states, [0.0] * (len(actions) - 1) + [last], actions))
+    return episodes
 
 
 def _as_policy_function(policy):

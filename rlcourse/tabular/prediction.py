@@ -1,5 +1,5 @@
-"""Tabular prediction of v_pi: Monte Carlo, TD(0) and their batch forms (S&B 2nd ed.,
-sections 5.1, 6.1-6.3). Terminal states do not bootstrap: V of a terminal state is 0,
+"""Tabular prediction of v_pi: Monte Carlo, TD(0), n-step TD and the batch forms of MC and
+TD(0) (S&B 2nd ed., sections 5.1, 6.1-6.3, 7.1). Terminal states do not bootstrap: V of a terminal state is 0,
 whatever the table holds in its row; a truncated episode bootstraps from its last state."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from rlcourse.tabular.control import _check_index
 from rlcourse.tabular.episodes import Episode, discounted_returns, initial_table
 
 __all__ = ["td0_update", "mc_errors", "td_errors", "mc_prediction", "td0_prediction",
-           "certainty_equivalence", "batch_mc_prediction", "batch_td0_prediction"]
+           "n_step_td_prediction", "certainty_equivalence", "batch_mc_prediction", "batch_td0_prediction"]
 
 
 def td0_update(V, state, reward, next_state, terminated, alpha, gamma) -> float:
@@ -103,7 +103,7 @@ def mc_prediction(episodes: Sequence[Episode], n_states: int, gamma: float = 1.0
     return (V, np.array(values)) if history else V
 
 
-def td0_prediction(episodes: Sequence[Episode], n_states: int, alpha: float,
+def td0_prediction(episodes: Sequence[Episode], n_states: int, alpha,
                    gamma: float = 1.0, initial_value: float = 0.0, V=None,
                    history: bool = False):
     """TD(0) prediction of v_pi, replaying `episodes` step by step.
@@ -112,17 +112,64 @@ def td0_prediction(episodes: Sequence[Episode], n_states: int, alpha: float,
 
         V(S) <- V(S) + alpha [R + gamma V(S') - V(S)],   V(S') = 0 when S' is terminal
 
-    (`td0_update`). Returns V, or ``(V, values)`` with ``history=True`` as `mc_prediction`.
+    (`td0_update`). `alpha` is a constant step size, or a function of n, the number of
+    updates of S so far including this one (``alpha=lambda n: n ** -0.75``); ``None`` is
+    1/n. Decreasing step sizes such as these meet S&B's conditions (2.7). Returns V, or
+    ``(V, values)`` with ``history=True`` as `mc_prediction`.
     """
     n_states = validate.positive_int("n_states", n_states)
-    alpha, gamma = validate.step_size("alpha", alpha), validate.discount("gamma", gamma)
+    gamma = validate.discount("gamma", gamma)
+    if alpha is None:
+        alpha = _one_over_n
+    elif not callable(alpha):
+        alpha = validate.step_size("alpha", alpha)
     V = initial_table((n_states,), initial_value, V, "V")
+    counts = np.zeros(n_states, dtype=int)
     values = [V.copy()] if history else None
     for episode in episodes:
         states, rewards, T = episode.states, episode.rewards, len(episode.rewards)
         for t in range(T):
             terminal = episode.terminated and t == T - 1
-            td0_update(V, states[t], rewards[t], states[t + 1], terminal, alpha, gamma)
+            counts[states[t]] += 1
+            step = float(alpha(int(counts[states[t]]))) if callable(alpha) else alpha
+            td0_update(V, states[t], rewards[t], states[t + 1], terminal, step, gamma)
+        if history:
+            values.append(V.copy())
+    return (V, np.array(values)) if history else V
+
+
+def _one_over_n(n: int) -> float:
+    return 1.0 / n
+
+
+def n_step_td_prediction(episodes: Sequence[Episode], n_states: int, n: int, alpha: float,
+                         gamma: float = 1.0, initial_value: float = 0.0, V=None,
+                         history: bool = False):
+    """n-step TD prediction of v_pi: S&B 2nd ed., section 7.1, box "n-step TD for
+    estimating V = v_pi", replaying `episodes`. The n-step return (eq. 7.1)
+
+        G_{t:t+n} = R_{t+1} + gamma R_{t+2} + ... + gamma^{n-1} R_{t+n} + gamma^n V(S_{t+n})
+
+    (just the rewards to the end when t + n >= T) is the target of
+    V(S_t) <- V(S_t) + alpha [G_{t:t+n} - V(S_t)] (eq. 7.2), made at time t + n, as soon as
+    R_{t+n} is known. n = 1 is TD(0); n >= T is constant-alpha Monte Carlo. A truncated
+    episode bootstraps from V(S_T). Returns V, or ``(V, values)`` with ``history=True``.
+    """
+    n_states = validate.positive_int("n_states", n_states)
+    n = validate.positive_int("n", n)
+    alpha, gamma = validate.step_size("alpha", alpha), validate.discount("gamma", gamma)
+    V = initial_table((n_states,), initial_value, V, "V")
+    values = [V.copy()] if history else None
+    for episode in episodes:
+        states, T = episode.states, len(episode.rewards)
+        returns = discounted_returns(list(episode.rewards), gamma).tolist() + [0.0]  # G_t
+        for tau in range(T):                      # the update of S_tau, made at time tau + n
+            end = min(tau + n, T)
+            # R_{tau+1} + ... + gamma^{n-1} R_{tau+n} = G_tau - gamma^n G_{tau+n}
+            G = returns[tau] - gamma ** (end - tau) * returns[end]
+            if end < T or not episode.terminated:  # bootstrap: + gamma^n V(S_{tau+n})
+                G += gamma ** (end - tau) * V[states[end]]
+            V[states[tau]] += alpha * (G - V[states[tau]])
         if history:
             values.append(V.copy())
     return (V, np.array(values)) if history else V
