@@ -198,3 +198,26 @@ def test_random_walk_episodes():
         assert all(0 < s < 20 for s in e.states[:-1])
         assert e.rewards[-1] == (1.0 if e.states[-1] == 20 else -1.0)
         assert not any(e.rewards[:-1]) and len(e.actions) == len(e)
+
+
+def test_the_rules_are_gymnasiums_blackjack_with_sab():
+    """The policy that sticks on 20 or 21 earns the same mean reward in both games."""
+    import gymnasium as gym
+
+    theirs, rng = gym.make("Blackjack-v1", sab=True), np.random.default_rng(0)
+    rewards = {"gymnasium": [], "rlcourse": []}
+    theirs.reset(seed=0)
+    for _ in range(15_000):
+        (total, _, _), _ = theirs.reset()
+        while True:
+            (total, _, _), reward, terminated, _, _ = theirs.step(STICK if total >= 20 else HIT)
+            if terminated:
+                break
+        rewards["gymnasium"].append(reward)
+    ours = BlackjackEnv()
+    policy = [STICK if state_of(s)[0] >= 20 else HIT for s in range(N_STATES)] + [STICK]
+    rewards["rlcourse"] = [tb.run_episode(ours, np.array(policy), rng, seed=1 if i == 0 else None)
+                           .rewards[-1] for i in range(15_000)]
+    means = {k: np.mean(v) for k, v in rewards.items()}
+    se = np.sqrt(sum(np.var(v) / len(v) for v in rewards.values()))
+    assert abs(means["gymnasium"] - means["rlcourse"]) < 4 * se, means
