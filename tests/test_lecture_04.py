@@ -3,8 +3,6 @@ claims: orderings and agreements; its exact values are checked here)."""
 
 import gymnasium as gym
 import numpy as np
-import pytest
-
 from rlcourse import tabular
 from rlcourse.envs.blackjack import HIT, N_STATES, STICK, BlackjackEnv, state_of
 from rlcourse.tabular.control import mc_exploring_starts, off_policy_mc_control
@@ -13,8 +11,7 @@ from rlcourse.tabular.prediction import n_step_td_prediction
 from tests.test_tabular_mc import figure_5_2_policy
 
 
-@pytest.fixture(scope="module")
-def long_runs():
+def ten_long_runs():
     walk = gym.make("FrozenLake-v1", desc=["HFFSFFG"], is_slippery=False)
     coin = np.zeros((7, 4))
     coin[:, [0, 2]] = 0.5
@@ -33,7 +30,8 @@ def _mean_rms(runs, fit):
                    axis=0)
 
 
-def test_constant_and_decreasing_step_sizes(long_runs):
+def test_constant_and_decreasing_step_sizes():
+    long_runs = ten_long_runs()
     def td(alpha):
         return lambda b: tabular.td0_prediction(b, 7, alpha, initial_value=0.5, history=True)[1]
 
