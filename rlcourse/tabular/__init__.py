@@ -3,12 +3,15 @@
 Every method here learns a table: V[s] (prediction) or Q[s, a] (control). One module per
 idea, all importable from here (``from rlcourse import tabular; tabular.q_learning(...)``):
 
-    episodes.py     Episode, run_episode, discounted_returns, learning_curve
-    prediction.py   MC and TD(0) prediction, their batch forms, certainty equivalence
+    episodes.py     Episode, run_episode, random_walk, discounted_returns, learning_curve
+    prediction.py   MC, TD(0) and n-step TD prediction, their batch forms, certainty
+                    equivalence
     importance.py   off-policy MC prediction by importance sampling
-    control.py      Q-learning, SARSA, expected SARSA, on-policy MC control
+    control.py      Monte Carlo ES, on- and off-policy MC control, Q-learning, SARSA,
+                    expected SARSA, Double Q-learning
     toytext.py      ToyTextModel (a toy-text environment stepped from its table P) and
-                    `evaluate`, thousands of episodes of a fixed policy at once
+                    `evaluate`, thousands of episodes of a fixed policy at once; the
+                    FrozenLake maps (`FROZENLAKE_MAPS`, `make_frozenlake`) and their optima
 
 Action selection (epsilon-greedy, ties at random) and the schedules of alpha and epsilon
 live in `rlcourse.policies`. The conventions:
@@ -29,23 +32,31 @@ spaces: a ``gymnasium.make`` environment, or a `ToyTextModel` (same trajectories
 same seed, about three times faster).
 """
 
-from rlcourse.tabular.control import (ControlResult, expected_sarsa, expected_sarsa_update,
-                                      greedy_policy, mc_control, q_learning, q_learning_update,
-                                      run_many, sarsa, sarsa_update)
-from rlcourse.tabular.episodes import Episode, discounted_returns, learning_curve, run_episode
+from rlcourse.tabular.control import (ControlResult, double_q_learning,
+                                      double_q_learning_update, expected_sarsa,
+                                      expected_sarsa_update, greedy_policy, mc_control,
+                                      mc_exploring_starts, off_policy_mc_control, q_learning,
+                                      q_learning_update, run_many, sarsa, sarsa_update)
+from rlcourse.tabular.episodes import (Episode, discounted_returns, learning_curve,
+                                       random_walk, run_episode)
 from rlcourse.tabular.importance import importance_sampling_ratio, off_policy_mc_prediction
 from rlcourse.tabular.prediction import (batch_mc_prediction, batch_td0_prediction,
                                          certainty_equivalence, mc_errors, mc_prediction,
-                                         td0_prediction, td0_update, td_errors)
-from rlcourse.tabular.toytext import (Evaluation, ToyTextModel, evaluate, evaluate_with_env,
-                                      greedy_path)
+                                         n_step_td_prediction, td0_prediction, td0_update,
+                                         td_errors)
+from rlcourse.tabular.toytext import (FROZENLAKE_MAPS, Evaluation, ToyTextModel,
+                                      best_success_within_limit, evaluate, evaluate_with_env,
+                                      greedy_path, make_frozenlake, stationary_success)
 
 __all__ = [
-    "Episode", "run_episode", "discounted_returns", "learning_curve",
+    "Episode", "run_episode", "random_walk", "discounted_returns", "learning_curve",
     "td0_update", "mc_errors", "td_errors", "mc_prediction", "td0_prediction",
-    "certainty_equivalence", "batch_mc_prediction", "batch_td0_prediction",
-    "importance_sampling_ratio", "off_policy_mc_prediction",
+    "n_step_td_prediction", "certainty_equivalence", "batch_mc_prediction",
+    "batch_td0_prediction", "importance_sampling_ratio", "off_policy_mc_prediction",
     "q_learning_update", "sarsa_update", "expected_sarsa_update", "greedy_policy",
-    "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control", "run_many",
+    "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control",
+    "mc_exploring_starts", "off_policy_mc_control", "double_q_learning_update",
+    "double_q_learning", "run_many",
     "ToyTextModel", "Evaluation", "evaluate", "evaluate_with_env", "greedy_path",
+    "FROZENLAKE_MAPS", "make_frozenlake", "best_success_within_limit", "stationary_success",
 ]

@@ -1,4 +1,4 @@
-"""Tabular TD and Monte-Carlo control (S&B 2nd ed., sections 5.4, 6.4-6.7).
+"""Tabular TD and Monte-Carlo control (S&B 2nd ed., sections 5.3, 5.4, 5.7, 6.4-6.7).
 
 Each learner is one short function that follows its box of pseudo-code line by line: the
 box's lines are the comments on the right. They share only the bookkeeping (`_Run`: the
@@ -28,7 +28,8 @@ from rlcourse.policies import as_schedule, epsilon_greedy
 from rlcourse.tabular.episodes import discrete_spaces, initial_table, run_episode
 
 __all__ = ["q_learning_update", "sarsa_update", "expected_sarsa_update", "greedy_policy",
-           "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control", "run_many",
+           "ControlResult", "q_learning", "sarsa", "expected_sarsa", "mc_control",
+           "mc_exploring_starts", "off_policy_mc_control", "run_many",
            "double_q_learning_update", "double_q_learning"]
 
 
