@@ -103,3 +103,20 @@ def test_the_fetchslide_lecture_is_cut_to_what_teaches():
                 if cell.cell_type == "markdown")
     assert path.stat().st_size <= 600_000, f"{path.name}: {path.stat().st_size} bytes"
     assert words <= 2500, f"{path.name}: {words} words of prose"
+
+
+#: the phrases of FORBIDDEN that name documents the student never sees
+DOCUMENTS = {p: why for p, why in FORBIDDEN.items() if why == "a document the student never sees"
+             or "numbered question" in why}
+
+
+def test_the_library_source_speaks_only_of_the_course():
+    """The lectures show library source (inspect.getsource): its docstrings and comments
+    follow the same rule."""
+    patterns = [re.compile(p, re.IGNORECASE) for p in DOCUMENTS]
+    found = []
+    for path in sorted((ROOT / "rlcourse").rglob("*.py")):
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            found += [f"{path.relative_to(ROOT)}:{number}: {m.group(0)!r}"
+                      for pattern in patterns for m in pattern.finditer(line)]
+    assert not found, "\n".join(found)
