@@ -14,6 +14,7 @@ stochastic, an array ``policy[s, a]`` of probabilities (rows sum to 1).
     greedy_policy                pi'(s) = argmax_a q(s, a) (S&B 4.2, policy improvement)
     policy_iteration             S&B 4.3 box
     value_iteration              S&B 4.4 box
+    asynchronous_value_iteration S&B 4.5: one state at a time, in any order, in place
     finite_horizon_value_iteration   backward induction for a fixed number of steps
 
 Bad input raises `ValueError` with the problem and the fix; a loop that does not converge
@@ -36,7 +37,8 @@ __all__ = [
     "FiniteHorizonResult", "policy_matrix", "check_gamma", "check_terminates",
     "bellman_expectation_backup", "bellman_optimality_backup", "iterative_policy_evaluation",
     "exact_policy_evaluation", "policy_evaluation", "q_from_v", "greedy_policy",
-    "policy_iteration", "value_iteration", "finite_horizon_value_iteration",
+    "policy_iteration", "value_iteration", "asynchronous_value_iteration",
+    "finite_horizon_value_iteration",
 ]
 
 
@@ -472,6 +474,29 @@ def value_iteration(mdp: TabularMDP, gamma, theta=1e-8, V0=None, max_iterations=
     Q = q_from_v(mdp, V, gamma)
     return ValueIterationResult(V, Q, greedy_policy(mdp, Q), history, policies, deltas,
                                 len(deltas), converged)
+
+
+def asynchronous_value_iteration(mdp: TabularMDP, gamma, states, V0=None) -> np.ndarray:
+    """Asynchronous value iteration, S&B 2nd ed., section 4.5: back up states one at a time.
+
+    For each s in `states` (any sequence of state numbers, in any order, repeats allowed),
+    in place:  V(s) <- max_a [r(s, a) + gamma sum_s' p(s' | s, a) V(s')],
+    so every backup already uses the newest values of the other states. Terminal states
+    keep the value 0. With gamma < 1 (or when every policy terminates) V converges to v*
+    as long as every state keeps being backed up. Returns V after the last backup.
+    """
+    _check_mdp(mdp)
+    gamma = check_gamma(gamma)
+    V = _start_values(mdp, V0)
+    V[mdp.terminal] = 0.0
+    for s in np.asarray(states, dtype=int).ravel():
+        if not 0 <= s < mdp.n_states:
+            raise ValueError(f"state {s} is not a state number 0..{mdp.n_states - 1}")
+        if mdp.terminal[s]:
+            continue
+        q = mdp.R[s] + gamma * (mdp.P[s] @ V)
+        V[s] = q[mdp.valid[s]].max()
+    return V
 
 
 def finite_horizon_value_iteration(mdp: TabularMDP, horizon, gamma=1.0) -> FiniteHorizonResult:

@@ -26,8 +26,10 @@ a = move + 5):
 - ``"exact"``: Poisson requests and returns with their tails kept. "At least n cars
   requested" rents all n; "at least 20 - left returned" fills the lot. Every row of P sums
   to 1 and R is the exact expected reward.
-- ``"truncated"``: what the widely copied Python solution computes: requests and returns
-  are summed over 0..10 only, with the Poisson probabilities left unnormalised, so about
+- ``"truncated"``: what Shangtong Zhang's Python solution computes
+  (github.com/ShangtongZhang/reinforcement-learning-an-introduction, file
+  ``chapter04/car_rental.py``, ``expected_return``): requests and returns are summed over
+  0..10 only, with the Poisson probabilities left unnormalised, so about
   0.34% of the probability of every day (and its rentals) is missing. A missing
   probability is a return of 0 from then on, so the model is a valid MDP with a 442nd,
   terminal state "lost tail" that receives the missing mass.
@@ -59,12 +61,12 @@ MOVE_COST = 2.0
 REQUEST_RATES = (3.0, 4.0)
 RETURN_RATES = (3.0, 2.0)
 GAMMA = 0.9
-TRUNCATION = 11  # the widely copied code sums Poisson outcomes 0..10
+TRUNCATION = 11  # that code's POISSON_UPPER_BOUND: it sums Poisson outcomes 0..10
 VARIANTS = ("exact", "truncated", "constant-returns")
 N_STATES = (MAX_CARS + 1) ** 2
 MOVES = np.arange(-MAX_MOVE, MAX_MOVE + 1)
 
-__all__ = ["car_rental_mdp", "location_model", "poisson_pmf", "state_index", "state_cars",
+__all__ = ["car_rental_mdp", "solve", "location_model", "poisson_pmf", "state_index", "state_cars",
            "policy_grid", "value_grid", "naive_expected_return", "JacksCarRentalEnv",
            "Problem", "VARIANTS", "MOVES", "GAMMA"]
 
@@ -126,7 +128,8 @@ def location_model(request_rate, return_rate, max_cars=MAX_CARS, variant="exact"
     ``T[n, n']`` is the probability of n' cars at the end of the day, ``rentals[n]`` the
     expected number of cars rented. For the simplified variants both leave out the
     truncated tails: rows of T then sum to less than 1, and rentals are summed over the
-    kept outcomes only (requests and returns 0..10), as the widely copied code does.
+    kept outcomes only (requests and returns 0..10), as Zhang's ``chapter04/car_rental.py``
+    does.
     `truncate` (None: keep the tails; k: outcomes 0..k-1 only) and `constant_returns`
     override the variant's settings, to separate the two simplifications.
 
@@ -231,6 +234,19 @@ def car_rental_mdp(variant="exact", problem: Problem = Problem(), *, truncate=Fa
                             "moves": moves})
 
 
+def solve(variant="exact", problem: Problem = Problem(), gamma=GAMMA):
+    """Jack's problem solved as S&B Example 4.2 does: build the model, then policy iteration
+    (`rlcourse.dp.policy_iteration`, exact evaluation) from the policy that never moves a car.
+
+    Returns the `PolicyIterationResult` (``policy``, ``V``, ``policies``, ``improvements``).
+    """
+    from rlcourse import dp
+
+    mdp = car_rental_mdp(variant, problem)
+    never_move = np.full(mdp.n_states, problem.max_move)      # action a = move + max_move
+    return dp.policy_iteration(mdp, gamma, policy=never_move)
+
+
 def policy_grid(policy, max_cars=MAX_CARS, max_move=MAX_MOVE) -> np.ndarray:
     """A policy over actions a (S,) as the 21 x 21 grid of net moves (row n1, column n2)."""
     N = max_cars + 1
@@ -243,10 +259,12 @@ def value_grid(V, max_cars=MAX_CARS) -> np.ndarray:
     return np.asarray(V)[: N * N].reshape(N, N)
 
 
-# --- the widely copied pure-Python version, for comparison -----------------------------------
+# --- the pure-Python loop of Zhang's chapter04/car_rental.py, for comparison -----------------
 
 def naive_expected_return(n1, n2, move, V, gamma=GAMMA, constant_returns=True):
-    """The expected return of one (state, move) as the widely copied loop computes it.
+    """The expected return of one (state, move) as ``expected_return`` of
+    ShangtongZhang/reinforcement-learning-an-introduction, ``chapter04/car_rental.py``,
+    computes it.
 
     Four nested Python loops over requests and returns 0..10 (or the mean returns), with
     unnormalised Poisson probabilities; `V` is the 21 x 21 value grid. Kept to compare

@@ -2,7 +2,8 @@
 
     >>> env = sutton_barto_4x4()          # S&B Example 4.1
     >>> mdp = env.to_mdp()                # the same dynamics as arrays, for rlcourse.dp
-    >>> env = gymnasium.make("rlcourse/GridWorld-v0", preset="sheet_3x3")
+    >>> env = gymnasium.make("rlcourse/GridWorld-v0", preset="goal_3x3")
+    >>> mdp = jumps_5x5()                 # S&B Example 3.5, as a TabularMDP
 
 Actions use FrozenLake's numbering (0 left, 1 down, 2 right, 3 up), so that policies of
 this world and of Gymnasium's FrozenLake read the same way.
@@ -27,11 +28,12 @@ PRESETS = {
     # S&B 2nd ed., Example 4.1 (Figure 4.1): terminal corners, -1 on every step
     "sutton_barto_4x4": dict(shape=(4, 4), terminals={(0, 0): -1.0, (3, 3): -1.0},
                              step_reward=-1.0, start=None),
-    # Tutorial sheet question 4: -1 per move (bumping into a wall too), +10 for the move
-    # that reaches the bottom-right goal, which ends the episode
-    "sheet_3x3": dict(shape=(3, 3), terminals={(2, 2): 10.0}, step_reward=-1.0,
-                      start=(0, 0)),
+    # a 3x3 world: -1 per move (bumping into a wall too), +10 for the move that reaches
+    # the bottom-right goal, which ends the episode
+    "goal_3x3": dict(shape=(3, 3), terminals={(2, 2): 10.0}, step_reward=-1.0,
+                     start=(0, 0)),
 }
+PRESETS["sheet_3x3"] = PRESETS["goal_3x3"]   # the former name, kept for older importers
 
 _COLOURS = {"empty": (235, 238, 242), "wall": (70, 70, 80), "good": (120, 200, 120),
             "bad": (220, 110, 100), "neutral": (160, 170, 200), "agent": (40, 90, 200),
@@ -67,7 +69,8 @@ class GridWorldEnv(gym.Env):
     toy-text dictionary ``P[s][a] = [(probability, next_state, reward, terminated), ...]``.
 
     Presets: ``GridWorldEnv(preset="sutton_barto_4x4")`` is S&B's Example 4.1 (the
-    default); ``preset="sheet_3x3"`` is the tutorial sheet's question 4. Keyword
+    default); ``preset="goal_3x3"`` is a 3x3 world with a goal in the bottom-right corner
+    (+10 for the move that enters it), started in the top-left corner. Keyword
     arguments override a preset's settings.
 
     ## Action Space
@@ -90,7 +93,7 @@ class GridWorldEnv(gym.Env):
     Entering a terminal cell earns its reward in `terminals`; entering a cell listed in
     `rewards` earns that reward; any other move earns `step_reward` (bumping into a wall
     or the edge included, unless `bump_reward` is given). For S&B's 4x4 world every move
-    earns -1, the last one into a corner included; in the sheet's 3x3 world the move
+    earns -1, the last one into a corner included; in the 3x3 goal world the move
     into the goal earns +10 (instead of -1, not in addition to it).
 
     ## Episode End
@@ -107,7 +110,7 @@ class GridWorldEnv(gym.Env):
              terminals={(0, 0): -1.0, (3, 3): -1.0}, walls=(), step_reward=-1.0,
              rewards=None, bump_reward=None, slip=0.0, start=None, render_mode=None)
     ```
-    * `preset`: "sutton_barto_4x4" or "sheet_3x3", or None (then the defaults above,
+    * `preset`: "sutton_barto_4x4" or "goal_3x3", or None (then the defaults above,
       which are S&B's 4x4 world).
     * `shape`: (rows, columns).
     * `terminals`: {(row, column): reward for entering it}; at least one.
@@ -325,6 +328,36 @@ def sutton_barto_4x4(**overrides) -> GridWorldEnv:
     return GridWorldEnv(preset="sutton_barto_4x4", **overrides)
 
 
-def sheet_3x3(**overrides) -> GridWorldEnv:
-    """The tutorial sheet's question 4: 3x3, -1 per move, +10 entering (2, 2), start (0, 0)."""
-    return GridWorldEnv(preset="sheet_3x3", **overrides)
+def goal_3x3(**overrides) -> GridWorldEnv:
+    """3x3, -1 per move, +10 for the move entering the terminal goal (2, 2), start (0, 0)."""
+    return GridWorldEnv(preset="goal_3x3", **overrides)
+
+
+sheet_3x3 = goal_3x3   # the former name, kept for older importers
+
+
+def jumps_5x5() -> TabularMDP:
+    """S&B 2nd ed., Example 3.5 (Figures 3.2 and 3.5): a continuing 5x5 grid world.
+
+    Cells are numbered ``5 * row + column`` from the top left; actions use this module's
+    numbering (0 left, 1 down, 2 right, 3 up). Every action in cell A = (0, 1) earns +10
+    and moves the agent to A' = (4, 1); every action in B = (0, 3) earns +5 and moves it
+    to B' = (2, 3). A move off the grid earns -1 and leaves the agent where it is; every
+    other move earns 0. No state is terminal (S&B use gamma = 0.9).
+    """
+    from rlcourse.mdp import from_outcomes
+
+    jumps = {(0, 1): ((4, 1), 10.0), (0, 3): ((2, 3), 5.0)}
+
+    def outcomes(cell, action):
+        if cell in jumps:
+            landing, reward = jumps[cell]
+            return [(1.0, landing, reward, False)]
+        drow, dcol = DELTAS[ACTION_NAMES.index(action)]
+        row, col = cell[0] + drow, cell[1] + dcol
+        if 0 <= row < 5 and 0 <= col < 5:
+            return [(1.0, (row, col), 0.0, False)]
+        return [(1.0, cell, -1.0, False)]
+
+    cells = [(row, col) for row in range(5) for col in range(5)]
+    return from_outcomes(cells, list(ACTION_NAMES), outcomes)

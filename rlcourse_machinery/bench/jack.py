@@ -1,6 +1,6 @@
 """``rlcourse bench jack``: Jack's car rental solved by policy iteration (S&B Example 4.2).
 
-Builds the chosen model (`rlcourse.envs.car_rental.car_rental_mdp`) and runs
+Times `rlcourse.envs.car_rental.solve`: the chosen model built and solved by
 `rlcourse.dp.policy_iteration` (exact linear-solve evaluation) from the do-nothing policy.
 The last stdout line (with ``--json``) is one object:
 
@@ -30,7 +30,7 @@ def add_arguments(parser):
     parser.add_argument("--variant", choices=["exact", "truncated", "constant-returns"],
                         default="exact",
                         help="exact: Poisson tails kept (default); truncated: Poisson sums cut "
-                             "at 10 as in the widely copied code; constant-returns: also "
+                             "at 10 as in Zhang's chapter04/car_rental.py; constant-returns: also "
                              "returns fixed at their means")
     parser.add_argument("--repeat", type=int, action=arguments.COUNT, default=3,
                         help="runs to time; the fastest is reported (default 3)")
@@ -55,12 +55,9 @@ def _one_blas_thread():
 
 def solve(variant):
     """Build the model and run policy iteration from the do-nothing policy."""
-    from rlcourse import dp
     from rlcourse.envs import car_rental
 
-    mdp = car_rental.car_rental_mdp(variant)
-    do_nothing = np.full(mdp.n_states, car_rental.MOVES.tolist().index(0))
-    return dp.policy_iteration(mdp, car_rental.GAMMA, policy=do_nothing)
+    return car_rental.solve(variant)
 
 
 def run(args):
