@@ -187,3 +187,10 @@ def test_jack_plots(solved):
         plot_value_surface(flat, cr.value_grid(result.V))
     plot_value_surface(fig.add_subplot(1, 2, 2, projection="3d"), cr.value_grid(result.V))
     plt.close(fig)
+
+
+def test_solve_is_policy_iteration_from_never_moving():
+    result = cr.solve("constant-returns")
+    assert result.improvements == 4
+    assert np.all(result.policies[0][:441] == 5)                 # pi_0: move 0 everywhere
+    assert np.array_equal(bench.solve("constant-returns").policy, result.policy)

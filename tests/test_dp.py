@@ -198,3 +198,22 @@ def test_wrong_arguments():
         dp.q_from_v(two_state(), np.zeros(3), 0.9)
     with pytest.raises(ValueError, match="method"):
         dp.policy_evaluation(two_state(), [0, 1], 0.9, method="magic")
+
+
+def test_asynchronous_value_iteration_reaches_v_star_in_any_order():
+    mdp = sutton_barto_4x4()
+    optimum = dp.value_iteration(mdp, 1.0).V
+    rng = np.random.default_rng(0)
+    for order in (np.tile(np.arange(16), 5), np.tile(np.arange(16)[::-1], 5),
+                  rng.integers(0, 16, size=400)):
+        V = dp.asynchronous_value_iteration(mdp, 1.0, order)
+        assert np.allclose(V, optimum) and V[0] == V[15] == 0
+    # from below (V0 = -10, under v*) one in-place sweep in state order finishes every cell
+    # whose shortest path runs to corner 0 through cells backed up before it
+    V = dp.asynchronous_value_iteration(mdp, 1.0, np.arange(16), V0=np.full(16, -10.0))
+    assert np.allclose(V[[1, 2, 4, 5, 8]], optimum[[1, 2, 4, 5, 8]])
+    start = np.full(16, 7.0)
+    dp.asynchronous_value_iteration(mdp, 1.0, [1], V0=start)
+    assert np.all(start == 7.0)                       # V0 is not changed
+    with pytest.raises(ValueError, match="not a state number"):
+        dp.asynchronous_value_iteration(mdp, 1.0, [16])

@@ -124,3 +124,21 @@ def test_grid_plots_draw_values_and_arrows():
     with pytest.raises(ValueError, match="do not fill"):
         plot_values(left, np.zeros(8), (3, 3))
     plt.close(fig)
+
+
+def test_jumps_5x5_is_sutton_bartos_example_3_5():
+    from rlcourse.envs.gridworld import jumps_5x5
+
+    mdp = jumps_5x5()
+    assert mdp.n_states == 25 and not mdp.terminal.any()
+    for a in range(4):                                   # A -> A' (+10), B -> B' (+5)
+        assert mdp.P[1, a, 21] == 1 and mdp.R[1, a] == 10
+        assert mdp.P[3, a, 13] == 1 and mdp.R[3, a] == 5
+    assert mdp.R[0, LEFT] == -1 and mdp.P[0, LEFT, 0] == 1    # off the grid: stay, -1
+    assert mdp.R[6, DOWN] == 0 and mdp.P[6, DOWN, 11] == 1
+
+
+def test_goal_3x3_is_the_former_sheet_3x3():
+    from rlcourse.envs.gridworld import goal_3x3
+
+    assert np.array_equal(goal_3x3().to_mdp().P, sheet_3x3().to_mdp().P)
