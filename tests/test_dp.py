@@ -1,4 +1,4 @@
-"""Dynamic programming against S&B's numbers and the tutorial sheet's, and its errors."""
+"""Dynamic programming against S&B's numbers and the course's worked examples, and its errors."""
 
 import numpy as np
 import pytest
