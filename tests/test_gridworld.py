@@ -7,12 +7,13 @@ from gymnasium.utils.env_checker import check_env
 
 import rlcourse  # noqa: F401  (registers the environments)
 from rlcourse import dp
-from rlcourse.envs.gridworld import DOWN, LEFT, RIGHT, UP, GridWorldEnv, sheet_3x3, sutton_barto_4x4
+from rlcourse.envs.gridworld import (DOWN, LEFT, RIGHT, UP, GridWorldEnv, goal_3x3, sheet_3x3,
+                                     sutton_barto_4x4)
 from rlcourse.mdp import from_gymnasium
 
 
 @pytest.mark.parametrize("kwargs", [
-    dict(), dict(preset="sheet_3x3"), dict(walls=[(1, 1)], slip=0.2),
+    dict(), dict(preset="goal_3x3"), dict(walls=[(1, 1)], slip=0.2),
     dict(shape=(2, 5), terminals={(1, 4): 1.0, (0, 4): -1.0}, step_reward=0.0, start=(0, 0)),
 ])
 @pytest.mark.parametrize("render_mode", [None, "ansi", "rgb_array"])
@@ -35,8 +36,8 @@ def test_sutton_barto_example_4_1_values():
     assert np.isclose(result.Q[11, DOWN], -1.0) and np.isclose(result.Q[7, DOWN], -15.0)
 
 
-def test_sheet_3x3_value_iteration_tables():
-    mdp = sheet_3x3().to_mdp()
+def test_goal_3x3_value_iteration_tables():
+    mdp = goal_3x3().to_mdp()
     result = dp.value_iteration(mdp, 0.9, sweeps=2)
     assert np.allclose(result.history[1].reshape(3, 3), [[-1, -1, -1], [-1, -1, 10], [-1, 10, 0]])
     assert np.allclose(result.history[2].reshape(3, 3), [[-1.9, -1.9, 8], [-1.9, 8, 10],
@@ -114,7 +115,7 @@ def test_grid_plots_draw_values_and_arrows():
 
     from rlcourse.plotting.grids import plot_policy, plot_values
 
-    mdp = sheet_3x3().to_mdp()
+    mdp = goal_3x3().to_mdp()
     result = dp.value_iteration(mdp, 0.9)
     fig, (left, right) = plt.subplots(1, 2)
     plot_values(left, result.V, (3, 3), title="v*")
@@ -139,6 +140,4 @@ def test_jumps_5x5_is_sutton_bartos_example_3_5():
 
 
 def test_goal_3x3_is_the_former_sheet_3x3():
-    from rlcourse.envs.gridworld import goal_3x3
-
     assert np.array_equal(goal_3x3().to_mdp().P, sheet_3x3().to_mdp().P)
