@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env
 
 import rlcourse  # noqa: F401  (registers the environments)
 from rlcourse import dp
-from rlcourse.envs.gridworld import (DOWN, LEFT, RIGHT, UP, GridWorldEnv, goal_3x3, sheet_3x3,
+from rlcourse.envs.gridworld import (DOWN, LEFT, RIGHT, UP, GridWorldEnv, goal_3x3,
                                      sutton_barto_4x4)
 from rlcourse.mdp import from_gymnasium
 
@@ -139,5 +139,3 @@ def test_jumps_5x5_is_sutton_bartos_example_3_5():
     assert mdp.R[6, DOWN] == 0 and mdp.P[6, DOWN, 11] == 1
 
 
-def test_goal_3x3_is_the_former_sheet_3x3():
-    assert np.array_equal(goal_3x3().to_mdp().P, sheet_3x3().to_mdp().P)

@@ -205,9 +205,9 @@ def test_importance_sampling_needs_coverage():
 
 def test_mc_control_finds_the_optimal_policy_of_a_slippery_3x3_world():
     from rlcourse import dp
-    from rlcourse.envs.gridworld import sheet_3x3
+    from rlcourse.envs.gridworld import goal_3x3
 
-    env = sheet_3x3(slip=0.2)
+    env = goal_3x3(slip=0.2)
     model = env.to_mdp()
     result = tb.mc_control(env, 3000, epsilon=0.2, gamma=0.9, seed=0)
     optimal = dp.value_iteration(model, 0.9, theta=1e-12)

@@ -33,7 +33,6 @@ PRESETS = {
     "goal_3x3": dict(shape=(3, 3), terminals={(2, 2): 10.0}, step_reward=-1.0,
                      start=(0, 0)),
 }
-PRESETS["sheet_3x3"] = PRESETS["goal_3x3"]   # the former name, kept for older importers
 
 _COLOURS = {"empty": (235, 238, 242), "wall": (70, 70, 80), "good": (120, 200, 120),
             "bad": (220, 110, 100), "neutral": (160, 170, 200), "agent": (40, 90, 200),
@@ -333,7 +332,6 @@ def goal_3x3(**overrides) -> GridWorldEnv:
     return GridWorldEnv(preset="goal_3x3", **overrides)
 
 
-sheet_3x3 = goal_3x3   # the former name, kept for older importers
 
 
 def jumps_5x5() -> TabularMDP:

@@ -30,7 +30,7 @@ import numpy as np
 
 from rlcourse import dp
 from rlcourse.envs import car_rental
-from rlcourse.envs.gridworld import sheet_3x3, sutton_barto_4x4
+from rlcourse.envs.gridworld import goal_3x3, sutton_barto_4x4
 from rlcourse_machinery.grading.checks._common import (expect_close_first, expect_stopped_by_theta,
                                             number)
 from rlcourse_machinery.grading.core import CheckFailed, Exercise, expect
@@ -171,7 +171,7 @@ def _check_greedy(mdp, policy, V, gamma, what):
 @EXERCISE.check("03.bellman_optimality_backup", points=1)
 def first_two_sweeps_of_the_sheets_3x3_world(bellman_optimality_backup):
     """question 4: V1 and V2 of the 3x3 world, V2(top-left) = -1.9"""
-    mdp = arrays(sheet_3x3().to_mdp())
+    mdp = arrays(goal_3x3().to_mdp())
     V1 = _vector(bellman_optimality_backup(mdp, np.zeros(9), 0.9), 9, "the backup")
     _close(V1, [-1, -1, -1, -1, -1, 10, -1, 10, 0],
            "V1 from V0 = 0 (the goal, state 8, is terminal: its value stays 0)")
@@ -427,7 +427,7 @@ def solves_other_mdps(value_iteration):
     _check_stops(value_iteration, 10, 0.8, 0.3)
     for case in HIDDEN_STOP_CASES:
         _check_sweeps(value_iteration, *case)
-    grid = sheet_3x3().to_mdp()
+    grid = goal_3x3().to_mdp()
     V, policy = _run_value_iteration(value_iteration, grid, 0.9, 1e-10)
     _close(V, dp.value_iteration(grid, 0.9, theta=1e-12).V, "v* of the 3x3 world", atol=1e-6)
 
@@ -592,7 +592,7 @@ def solves_other_mdps_by_policy_iteration(policy_iteration):
         policies, V = _run_policy_iteration(policy_iteration, mdp, gamma, start)
         _check_improvements(policies, mdp, gamma)
         _check_solution(policies, V, mdp, gamma, "a random MDP")
-    grid = sheet_3x3().to_mdp()
+    grid = goal_3x3().to_mdp()
     policies, V = _run_policy_iteration(policy_iteration, grid, 0.9, np.zeros(9, dtype=int))
     _check_improvements(policies, grid, 0.9)
     _check_solution(policies, V, grid, 0.9, "the 3x3 world")
