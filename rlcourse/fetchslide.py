@@ -13,7 +13,10 @@ machine with no display, unless you chose a backend yourself (`rlcourse.headless
 The observation is a dictionary: ``observation`` (25 numbers: gripper, puck, velocities),
 ``achieved_goal`` (3: where the puck is) and ``desired_goal`` (3: where it should go). The
 policies of this unit see ``flatten_obs(obs)``: the 25 observations followed by the desired
-goal, 28 numbers (the student report's input layer), normalised by a running `Normalizer`.
+goal, 28 numbers, normalised by a running `Normalizer`.
+
+Stored training logs (`rlcourse.data`, subject ``fetchslide``) read as columns with
+`load_columns`.
 """
 
 import contextlib
@@ -48,6 +51,16 @@ ACTION_NAMES = [f"gripper displacement {c} (x 5 cm per step)" for c in "xyz"] + 
     "finger opening (ignored: the gripper is blocked closed)"]
 SHIPPED = Path(__file__).resolve().parent / "data" / "fetchslide"
 SHIPPED_POLICY = SHIPPED / "policy.pt"
+
+
+def load_columns(name):
+    """A stored FetchSlide log, ``rlcourse.data.load("fetchslide", name)``, as columns: a dict
+    of float arrays, one per field (an empty field becomes nan)."""
+    from rlcourse.data import load
+
+    rows = load("fetchslide", name)
+    return {key: np.array([np.nan if row[key] is None else row[key] for row in rows], float)
+            for key in rows[0]}
 
 
 def register_robotics():

@@ -148,3 +148,11 @@ def test_evaluate_policy_is_seeded_and_accepts_plain_callables():
     np.testing.assert_array_equal(first["seeds"], [5, 6, 7])
     np.testing.assert_allclose(first["final_distance"], again["final_distance"])
     assert np.all(first["success"] == 0.0) and np.all(first["final_distance"] > 0.05)
+
+
+def test_load_columns_reads_a_stored_log_as_float_arrays():
+    from rlcourse.fetchslide import load_columns
+
+    log = load_columns("her_eval.csv")
+    assert log["steps"].dtype == float and len(log["steps"]) == len(log["success_rate"])
+    assert np.all(np.diff(log["steps"]) > 0) and 0 <= log["success_rate"].min()

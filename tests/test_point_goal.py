@@ -87,3 +87,14 @@ def test_a_bad_action_is_named():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="two finite numbers"):
         env.step(np.array([np.nan, 0.0]))
+
+
+def test_ddpg_her_relabels_only_with_replay_k_and_repeats_itself():
+    from rlcourse.deep.point_goal_ddpg import ddpg_her
+
+    a = ddpg_her(episodes=4, replay_k=4, seed=1, updates=2, eval_every=2, eval_episodes=5)
+    b = ddpg_her(episodes=4, replay_k=4, seed=1, updates=2, eval_every=2, eval_episodes=5)
+    plain = ddpg_her(episodes=4, replay_k=0, seed=1, updates=2, eval_every=2, eval_episodes=5)
+    assert a == b and a["episodes"] == [2, 4] and len(a["train_success"]) == 4
+    # relabelled goals are goals the point reached: many rewards of 0; without, almost none
+    assert a["zero_reward_share"] > 0.2 and plain["zero_reward_share"] < 0.05

@@ -127,7 +127,8 @@ REMOVED_OPTIONS = {"td3": False, "n_critics": 1, "layer_norm": False, "target_no
 # --- networks and losses ----------------------------------------------------------------------
 
 def make_actor(hidden=256, layers=3):
-    """The student report's network: 28 inputs, `layers` hidden layers of `hidden` ReLU units, tanh."""
+    """The deterministic actor ``pi(s, g)``: 28 inputs, `layers` hidden layers of `hidden` ReLU
+    units, a tanh output (4 actions in [-1, 1])."""
     return mlp([INPUT_SIZE] + [hidden] * layers + [ACTION_SIZE], output_activation=nn.Tanh)
 
 
@@ -140,7 +141,9 @@ def actor_loss(q_values, actions, action_l2=1.0):
     """DDPG's actor loss: ``-mean(Q(s, g, pi(s, g))) + action_l2 * mean(pi(s, g)^2)``.
 
     `q_values` are the critic's values of the actor's own `actions` (gradients flow through
-    them into the actor); the penalty keeps the tanh outputs away from saturation.
+    them into the actor): autograd then gives the deterministic policy gradient (Silver et
+    al. 2014) ``grad_theta pi(s, g) . grad_a Q(s, g, a)`` at ``a = pi(s, g)``, averaged over
+    replayed states. The penalty keeps the tanh outputs away from saturation.
     """
     return -q_values.mean() + action_l2 * actions.pow(2).mean()
 
@@ -286,7 +289,7 @@ class HERAgent:
                 p_target.mul_(polyak).add_(p, alpha=1.0 - polyak)
 
     def cycle(self, episodes, rng):
-        """One cycle of DDPG+HER on newly collected `episodes` (lines 5-12 of unit 11's box):
+        """One cycle of DDPG+HER on newly collected `episodes` (the loop of unit 11's box):
         store them, update the normaliser, `updates_per_cycle` gradient steps on relabelled
         minibatches, then move the target networks. Returns the last ``(critic loss, actor
         loss)`` (the actor's None when its last update waited, ``actor_delay``)."""

@@ -1,26 +1,33 @@
-"""The student report's "policy gradient" on FetchSlide: imitation of an elite batch of trajectories.
+"""Learning from elite trajectories on FetchSlide: keep the best, fit the policy to them.
 
-The report's Algorithm 1 and 2, in PyTorch:
+A first attempt at FetchSlide, often called a "policy gradient":
 
 * the policy: an MLP with 28 inputs (the 25 observations and the 3 desired-goal numbers),
   three hidden layers of 256 ReLU units and a tanh output (the mean action);
-* per iteration, D trajectories: uniformly random actions for the first 50 iterations,
-  afterwards the policy's action plus Gaussian noise of fixed standard deviation sigma;
+* per iteration, D trajectories of T steps: uniformly random actions for the first 50
+  iterations, afterwards the policy's action plus Gaussian noise of fixed standard
+  deviation sigma;
 * the elite batch: the top 30% of the iteration's trajectories by return, of those that
-  reached the goal at least once (return above -T): with no success in a batch it is empty,
-  as the report says;
+  reached the goal at least once (return above -T): with no success in a batch it is empty;
 * an elite buffer of at most 100 trajectories; when it is full the oldest 20 are dropped;
-* the update: Adam on the negative log-likelihood of the elite actions under the Gaussian
+* the update: Adam on the negative log-likelihood of the buffer's actions under the Gaussian
   ``N(mu_theta(s), sigma^2 I)``, which for a fixed sigma is ``|a - mu_theta(s)|^2 / (2
-  sigma^2)`` plus a constant: a regression of the network onto the elite actions. That
-  is the cross-entropy method (Rubinstein 1997) in disguise: fit the sampling distribution
-  to the best samples; it is *not* the policy gradient of the expected return (see
-  `reinforce_loss` for the estimator the report's section 2.2 derives).
+  sigma^2)`` plus a constant: a regression of the network onto the elite actions.
 
-The report's proposed fixes are options: ``sorted_buffer`` keeps the buffer sorted by return
-and drops the worst trajectories (section 4.3), and `EliteAgent.state_dict` holds the
-optimizer's moments and the buffer so that a resumed run carries them across the restart
-(section 4.2); ``EliteAgent.forget()`` reproduces the report's training reset.
+What that update estimates. On *fresh* samples of the current policy and with a *fixed*
+threshold c, the average of ``1[R >= c] grad log pi(a | s)`` is an unbiased score-function
+estimate of ``grad P(R >= c)``, the gradient of the probability of an elite trajectory (the
+likelihood-ratio view of the cross-entropy method, Rubinstein 1997; with 0/1 weights it is
+close to reward-weighted regression, Peters & Schaal 2007). Two choices break that: the
+buffer replays elites of *earlier* policies without importance weights, and the threshold
+is a quantile of each batch, so it moves with the data. A learned baseline alone does not
+make it a policy gradient of the return either: that needs the weights ``R - b(s)`` on
+on-policy samples (`reinforce_loss`, S&B 13.4).
+
+Two variants are options: ``sorted_buffer`` keeps the buffer sorted by return and drops the
+worst trajectories, and `EliteAgent.state_dict` holds the optimizer's moments and the buffer
+so that a resumed run carries them across a restart; ``EliteAgent.forget()`` is a restart
+that loses both.
 """
 
 import math
@@ -38,8 +45,9 @@ from rlcourse.fetchslide import ACTION_SIZE, EPISODE_STEPS, INPUT_SIZE, flatten_
 
 @dataclass
 class EliteConfig:
-    """The student report's settings (section 2.5): T = 200, D = 100, 50 random iterations,
-    the top 30%, a buffer of 100 successes that drops its oldest 20 when full."""
+    """The elite method's settings: T = 200 (long enough that a random agent reaches the goal
+    in about 1% of the trajectories), D = 100, 50 random iterations, the top 30%, a buffer of
+    100 successes that drops its oldest 20 when full."""
 
     hidden: int = 256
     layers: int = 3
@@ -52,20 +60,20 @@ class EliteConfig:
     buffer_size: int = 100
     buffer_drop: int = 20
     sorted_buffer: bool = False
-    max_episode_steps: int = 200     # T, steps per trajectory (section 2.5: a random agent
-                                     # then reaches the goal about 1% of the time)
+    max_episode_steps: int = 200     # T, steps per trajectory (a random agent then reaches
+                                     # the goal about 1% of the time)
 
     def to_dict(self):
         return asdict(self)
 
 
 def make_policy(hidden=256, layers=3):
-    """28 -> 256 -> 256 -> 256 -> 4 with ReLU between, tanh at the end (the report's Fig. 5)."""
+    """28 -> 256 -> 256 -> 256 -> 4 with ReLU between, tanh at the end."""
     return mlp([INPUT_SIZE] + [hidden] * layers + [ACTION_SIZE], output_activation=nn.Tanh)
 
 
 def reinforce_loss(mean, actions, returns, std):
-    """The score-function estimator of section 2.2: ``-mean(log pi(a|s) * R)``, for the
+    """The score-function (REINFORCE) estimator: ``-mean(log pi(a|s) * R)``, for the
     Gaussian policy ``N(mean, std^2 I)``: `rlcourse.deep.reinforce.reinforce_loss` of its
     log-probabilities, divided by the number of samples.
 
@@ -77,7 +85,7 @@ def reinforce_loss(mean, actions, returns, std):
 
 
 def elite_loss(mean, actions, std=None):
-    """The report's update: the negative log-likelihood of elite actions.
+    """The elite update: the negative log-likelihood of elite actions.
 
     With a fixed standard deviation this is, up to the factor ``1 / (2 sigma^2)`` and a
     constant, the mean squared error ``|a - mu(s)|^2``; `std=None` returns the plain squared
@@ -102,7 +110,7 @@ def select_elite(returns, fraction=0.3, min_return=-EPISODE_STEPS):
 class EliteBuffer:
     """At most `capacity` trajectories; when full, drop `drop` at once.
 
-    FIFO (the report): drop the oldest. ``sorted_by_return``: keep the buffer sorted, drop
+    FIFO (the default): drop the oldest. ``sorted_by_return``: keep the buffer sorted, drop
     the worst, and turn away a new trajectory that is no better than the worst one kept.
     Each trajectory is ``(inputs (T, 28), actions (T, 4), return)``.
     """
@@ -154,7 +162,7 @@ class EliteBuffer:
 
 
 class EliteAgent:
-    """The report's agent: policy, Adam, elite buffer, iteration counter."""
+    """The elite method's agent: policy, Adam, elite buffer, iteration counter."""
 
     def __init__(self, config=None, seed=0):
         self.config = config or EliteConfig()
@@ -207,7 +215,7 @@ class EliteAgent:
         return loss
 
     def forget(self):
-        """The report's training reset: a fresh Adam (moments lost) and an empty buffer."""
+        """A restart that keeps only the weights: a fresh Adam (moments lost), an empty buffer."""
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=self.config.lr)
         self.buffer = EliteBuffer(self.config.buffer_size, self.config.buffer_drop,
                                   self.config.sorted_buffer)
@@ -225,7 +233,7 @@ class EliteAgent:
 
 
 def run_trajectories(envs, agent, seeds, rng, explore=True, steps=None, reached=None):
-    """One trajectory per seed, `len(envs)` environments in lockstep (Algorithm 2).
+    """One trajectory per seed, `len(envs)` environments in lockstep.
 
     Each runs `steps` steps (default: the agent's ``max_episode_steps``, T) on unwrapped
     environments, so no 50-step time limit cuts it short. Returns ``(trajectories,
