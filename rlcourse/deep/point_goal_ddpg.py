@@ -7,7 +7,7 @@ hindsight relabelling adds; comparing DDPG+HER with another learner would not.
 
 The pieces are the library's: `rlcourse.deep.her.relabel_future` (the relabelling, with the
 environment's own `compute_reward`) and the losses of `rlcourse.deep.ddpg`. The task is small
-enough (a point, a goal, 20 steps) that a run of 60 episodes takes about a second.
+enough (a point, a goal, 20 steps) that a run of 60 episodes takes a second or two.
 """
 
 import gymnasium as gym
@@ -20,8 +20,8 @@ from rlcourse.deep.her import relabel_future
 from rlcourse.deep.nets import mlp
 
 
-def ddpg_her(episodes=60, replay_k=4, seed=0, updates=10, batch_size=256, gamma=0.9,
-             polyak=0.95, noise=0.2, random_eps=0.3, lr=1e-3, hidden=64, copies=4,
+def ddpg_her(episodes=60, replay_k=4, seed=0, updates=10, batch_size=128, gamma=0.9,
+             polyak=0.95, noise=0.2, random_eps=0.3, lr=3e-3, hidden=64, copies=4,
              eval_every=10, eval_episodes=50):
     """DDPG(+HER) on PointGoal-v0; returns a dict of what happened.
 
