@@ -1,4 +1,4 @@
-"""The student report's elite-batch method (rlcourse.deep.elite)."""
+"""The elite-trajectory method on FetchSlide (rlcourse.deep.elite)."""
 
 import math
 
