@@ -7,8 +7,9 @@
     reinforce.py    REINFORCE (S&B 13.3) with the return variants and a baseline (13.4)
     dqn.py          DQN (Mnih et al. 2015), Double DQN
     actor_critic.py one-step actor-critic (S&B 13.5) and A2C
-    elite.py        the student report's elite-batch policy gradient on FetchSlide
+    elite.py        the elite-batch method on FetchSlide: imitate the best trajectories
     her.py          Hindsight Experience Replay (Andrychowicz et al. 2017): relabelling, buffer
     ddpg.py         DDPG (Lillicrap et al. 2016) + HER: HERConfig, networks, losses, HERAgent
     rollouts.py     acting from a numpy copy of the actor: exploration, collecting episodes
+    point_goal_ddpg.py  DDPG with and without HER on PointGoal, small enough to run live
 """

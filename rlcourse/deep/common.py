@@ -53,8 +53,8 @@ def encode(space, obs) -> np.ndarray:
     """Observations as float32 network inputs, shape (batch, feature_size(space)).
 
     A Box (or MultiBinary) observation is flattened; a Discrete one becomes a one-hot vector
-    (the student's conversation's ``torch.eye(n_states)[state]``: a network on a Discrete space is a table in
-    disguise); a MultiDiscrete one becomes the concatenated one-hot vectors of its
+    (``torch.eye(n_states)[state]``: a linear layer on it is a table, one weight row per
+    state, while a hidden layer shares its weights across states); a MultiDiscrete one becomes the concatenated one-hot vectors of its
     components. Both count from the space's ``start``: value ``start`` is the first slot. A
     single observation gives batch 1.
     """
