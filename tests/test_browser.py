@@ -293,6 +293,8 @@ EXPLORATION_CELLS = """() => {
     return found;
 }"""
 
+CELL_ID = """index => window.jupyterapp.shell.currentWidget.content.model.cells.get(index).id"""
+
 SHOW_CELL = """index => {
     // scrolled into view, so that the windowed notebook renders it and its outputs
     const notebook = window.jupyterapp.shell.currentWidget.content;
@@ -305,7 +307,11 @@ MOVE_A_CONTROL = """cell => {
     // the exploration's first control, moved as a student would: the next value
     const root = cell.querySelector('.jp-OutputArea');
     const slider = root.querySelector('.widget-slider .noUi-handle');
-    if (slider) { slider.focus(); return 'slider'; }
+    if (slider) {      // one step up, or down from the top of its range
+        slider.focus();
+        const atTop = slider.getAttribute('aria-valuenow') === slider.getAttribute('aria-valuemax');
+        return atTop ? 'ArrowLeft' : 'ArrowRight';
+    }
     const toggle = root.querySelector('.widget-toggle-button:not(.mod-active)');
     if (toggle) { toggle.click(); return 'toggle'; }
     const select = root.querySelector('.widget-dropdown select');
@@ -352,10 +358,16 @@ def test_every_units_exploration_redraws_when_its_control_moves(course, lab, tmp
                 before = page.evaluate(FIGURE, handle)
                 kind = page.evaluate(MOVE_A_CONTROL, handle)
                 assert kind, f"exploration cell {index} shows no control"
-                if kind == "slider":
-                    page.keyboard.press("ArrowRight")
-                page.wait_for_function(f"([cell, before]) => ({FIGURE})(cell) !== before",
-                                       arg=[handle, before], timeout=60_000)
+                if kind.startswith("Arrow"):         # a slider, moved by its keyboard step
+                    page.keyboard.press(kind)
+                try:
+                    page.wait_for_function(f"([cell, before]) => ({FIGURE})(cell) !== before",
+                                           arg=[handle, before], timeout=60_000)
+                except sync_api.TimeoutError:
+                    unit = page.evaluate(CELL_ID, index)
+                    raise AssertionError(f"exploration {unit} (cell {index}): moving its {kind} "
+                                         "did not redraw the figure within 60 s; errors: "
+                                         f"{page.evaluate(ERRORS)}") from None
                 assert page.evaluate(ERRORS) == [], f"after moving cell {index}'s {kind}"
         finally:
             browser.close()
