@@ -7,7 +7,8 @@ import torch
 
 import rlcourse.envs  # noqa: F401
 from rlcourse.deep.actor_critic import (A2C, OneStepActorCritic, actor_critic_losses,
-                                        advantages, make_vector_env, n_step_returns)
+                                        advantages, gae_advantages, make_vector_env,
+                                        n_step_returns)
 from rlcourse.deep.common import evaluate
 
 
@@ -25,6 +26,35 @@ def test_n_step_returns_stop_at_terminal_and_bootstrap_after_truncation():
     values = np.ones((3, 2))
     A = advantages(rewards, values, last, terminated, truncated, final_values, gamma=0.5)
     assert np.allclose(A, G - 1.0)
+
+
+def test_gae_is_the_td_error_at_lambda_0_and_the_longest_return_at_lambda_1():
+    rng = np.random.default_rng(0)
+    T, N = 7, 4
+    rewards, values = rng.normal(size=(T, N)), rng.normal(size=(T, N))
+    last, final_values = rng.normal(size=N), rng.normal(size=(T, N))
+    terminated = rng.random((T, N)) < 0.2
+    truncated = (rng.random((T, N)) < 0.2) & ~terminated
+    rollout = (rewards, values, last, terminated, truncated, final_values)
+    assert np.allclose(gae_advantages(*rollout, gamma=0.9, lam=1.0),
+                       advantages(*rollout, gamma=0.9))
+    next_values = np.where(terminated, 0.0, np.where(truncated, final_values,
+                                                     np.vstack([values[1:], last])))
+    assert np.allclose(gae_advantages(*rollout, gamma=0.9, lam=0.0),
+                       rewards + 0.9 * next_values - values)
+    # in between: A_t = delta_t + gamma lam A_{t+1} within an episode (no end at step 0)
+    plain = (rewards[:, :1], values[:, :1], last[:1], np.zeros((T, 1), bool))
+    A = gae_advantages(*plain, gamma=0.9, lam=0.5)[:, 0]
+    deltas = gae_advantages(*plain, gamma=0.9, lam=0.0)[:, 0]
+    assert np.allclose(A[:-1], deltas[:-1] + 0.45 * A[1:]) and np.isclose(A[-1], deltas[-1])
+
+
+def test_each_step_of_a_rollout_gets_the_longest_return_left():
+    """Mnih et al. 2016, Algorithm S3: step t of an n-step rollout adds n - t rewards."""
+    G = n_step_returns(np.ones((5, 1)), None, np.array([2.0]), np.zeros((5, 1), bool),
+                       gamma=0.5)[:, 0]
+    assert np.allclose(G, [sum(0.5 ** k for k in range(5 - t)) + 0.5 ** (5 - t) * 2.0
+                           for t in range(5)])
 
 
 def test_losses_match_their_formulas_and_keep_advantages_constant():

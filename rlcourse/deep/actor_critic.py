@@ -12,13 +12,19 @@ Two algorithms, from the textbook to the standard baseline:
   ``discount_actor=True``. The default, ``discount_actor=False``, keeps I = 1, as A2C and
   most implementations do: with gamma = 0.99 the factor would all but stop the actor's
   learning late in a long episode (unit 10 computes it).
-- `A2C`: advantage actor-critic (Mnih et al. 2016, the synchronous version) on a Gymnasium
-  vector environment: `n_envs` copies step together for `n_steps` steps, then the n-step
-  returns G_t = r_t + gamma r_{t+1} + ... + gamma^k V(s_{t+k}) give the advantages
-  A_t = G_t - V(s_t) and one gradient step on
+- `A2C`: advantage actor-critic (Mnih et al. 2016, the synchronous version of their
+  Algorithm S3) on a Gymnasium vector environment: `n_envs` copies step together for
+  `n_steps` = n steps, then each step t = 0, ..., n-1 of the rollout gets the longest return
+  the rollout holds, n - t rewards and the critic's value of the state after them,
+  G_t = r_t + gamma r_{t+1} + ... + gamma^(n-t-1) r_{n-1} + gamma^(n-t) V(s_n), so the first
+  step gets an n-step return and the last a one-step one; the advantages A_t = G_t - V(s_t)
+  and one gradient step on
 
       loss = -mean(A_t ln pi(a_t | s_t)) + vf_coef * mean((G_t - V(s_t))^2)
              - ent_coef * mean(entropy of pi(. | s_t))
+
+`gae_advantages` gives generalised advantage estimation (Schulman et al. 2016) for the same
+rollouts: lambda = 1 is the advantage above, lambda = 0 the one-step TD error.
 
 A time limit's truncation is not a terminal state: the return bootstraps from the value of
 the last real observation (``info["final_obs"]`` of the vector environment).
@@ -42,10 +48,12 @@ from rlcourse.progress import progress
 
 def n_step_returns(rewards, values, last_values, terminated, truncated=None,
                    final_values=None, gamma=0.99):
-    """n-step returns for a rollout of T steps in N environments (arrays T x N).
+    """The returns of a rollout of T steps in N environments (arrays T x N), each step's
+    the longest the rollout holds (Mnih et al. 2016, Algorithm S3).
 
     G_t = r_t + gamma * G_{t+1}, starting from G_T = `last_values` (V of the observation
-    after the rollout). A terminated step has G_t = r_t (nothing after a terminal state);
+    after the rollout): step t gets T - t rewards and then the critic's value, so step 0's is
+    the T-step return G_{0:T} and step T-1's the one-step return. A terminated step has G_t = r_t (nothing after a terminal state);
     a truncated step has G_t = r_t + gamma * `final_values`[t] (the value of the state the
     time limit cut off). `values` (V(s_t)) is not used for the returns; it is here so that
     `advantages` has the same signature.
@@ -71,6 +79,38 @@ def advantages(rewards, values, last_values, terminated, truncated=None, final_v
     returns = n_step_returns(rewards, values, last_values, terminated, truncated,
                              final_values, gamma)
     return returns - np.asarray(values, dtype=np.float64)
+
+
+def gae_advantages(rewards, values, last_values, terminated, truncated=None,
+                   final_values=None, gamma=0.99, lam=0.95):
+    """Generalised advantage estimates (Schulman et al. 2016, eq. 16) for a T x N rollout.
+
+    With the TD errors delta_t = r_t + gamma V(s_{t+1}) - V(s_t) (V(s_{t+1}) = 0 after a
+    termination, `final_values`[t] after a truncation, `last_values` after the last step),
+
+        A_t = delta_t + (gamma lam) delta_{t+1} + (gamma lam)^2 delta_{t+2} + ...
+
+    summed until the rollout or the episode ends. lam = 0 gives the one-step TD error
+    (least variance, all the critic's bias); lam = 1 gives `advantages` (the longest
+    returns of the rollout, least bias, most variance).
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    terminated = np.asarray(terminated, dtype=bool)
+    truncated = np.zeros_like(terminated) if truncated is None else np.asarray(truncated, bool)
+    if final_values is None:
+        final_values = np.zeros_like(rewards)
+    following_values = np.concatenate([values[1:], np.asarray(last_values, np.float64)[None]])
+    next_values = np.where(terminated, 0.0, np.where(truncated, final_values,
+                                                     following_values))
+    deltas = rewards + gamma * next_values - values
+    estimates = np.zeros_like(rewards)
+    following = np.zeros_like(rewards[0])
+    for t in reversed(range(rewards.shape[0])):
+        following = np.where(terminated[t] | truncated[t], 0.0, following)
+        estimates[t] = deltas[t] + gamma * lam * following
+        following = estimates[t]
+    return estimates
 
 
 def actor_critic_losses(logits, actions, advantages, returns, values):
@@ -278,7 +318,14 @@ def make_vector_env(env_id: str, n_envs: int, seed: int = 0, **kwargs) -> SyncVe
 
 
 class A2C(ActorCriticAgent):
-    """Advantage actor-critic with n-step returns on a Gymnasium vector environment.
+    """Advantage actor-critic (A2C, Mnih et al. 2016) on a Gymnasium vector environment.
+
+    Algorithm (one iteration, n = `n_steps`, N = `n_envs`):
+      1. every copy acts n steps with pi(. | s) (`_collect`): N x n transitions;
+      2. returns G_t from the critic's value of the state after the rollout, each step's the
+         longest the rollout holds (`n_step_returns`), and advantages A_t = G_t - V(s_t);
+      3. one Adam step on ``policy + vf_coef * value - ent_coef * entropy``
+         (`actor_critic_losses`), the gradient norm clipped to `max_grad_norm`.
 
     `env` is either a Gymnasium id (``"CartPole-v1"``: `n_envs` copies are made) or a
     `SyncVectorEnv` built with ``autoreset_mode=AutoresetMode.SAME_STEP`` (see

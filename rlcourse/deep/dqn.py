@@ -1,7 +1,8 @@
 """Deep Q-networks (Mnih et al. 2015, "Human-level control through deep reinforcement learning").
 
-DQN is Q-learning (S&B 2nd ed., section 6.5) with a neural network for Q and two fixes that
-make it stable:
+DQN is Q-learning (S&B 2nd ed., section 6.5) with a neural network for Q, trained by the
+semi-gradient of the squared TD error with the target held constant (S&B sections 9.3 and
+11.1: no gradient flows through y), and two fixes that make it stable:
 
 - an experience **replay buffer**: updates use random mini-batches of past transitions, not
   the latest, strongly correlated one;
@@ -20,10 +21,8 @@ id, ``.learn(total_timesteps)``, ``.predict(obs, deterministic=False)`` returnin
 ``(action, None)`` (epsilon-greedy unless ``deterministic=True``), ``.save(path)`` and
 ``DQN.load(path)``. Every hyperparameter is an explicit keyword argument with a default
 (CleanRL style); with the defaults the greedy policy first reaches a mean of 475 on CartPole-v1
-within 50,000 steps: at 22,000, 34,000, 42,000, 12,000 and 40,000 steps for seeds 0-4 in
-the shipped curves (``rlcourse/data/cartpole/curves.csv``, rows dqn/full, from ``rlcourse
-train cartpole --algo dqn --seeds 0 1 2 3 4``, which evaluates as ``rlcourse bench
-dqn-cartpole`` does), though, as is usual for DQN on CartPole, it can fall back later.
+within 50,000 steps on each of seeds 0-4 (unit 09's curves, ``rlcourse.data.load("cartpole",
+"curves.csv")``), though, as is usual for DQN on CartPole, it can fall back later.
 """
 
 import numpy as np
@@ -126,8 +125,8 @@ class DQN:
     Algorithm (per environment step t):
       1. a = random with probability epsilon(t), else argmax_a Q(s, a)
          (`rlcourse.policies.epsilon_greedy` with ``ties="first"``, as Mnih et al. and SB3:
-         the first of tied maxima, no draw; seed 1 of the shipped CartPole curves meets an
-         exact tie in 50,000 steps, and a random tie-break would change the rest of its run);
+         the first of tied maxima, no draw: an exact tie does happen in a 50,000-step CartPole
+         run, and a random tie-break would change the rest of that run);
          epsilon(t) is a `rlcourse.policies.linear_schedule` of the step
       2. step the environment, store (s, a, r, s', terminated) in the replay buffer
       3. every `train_freq` steps after `learning_starts`: `gradient_steps` times, sample a

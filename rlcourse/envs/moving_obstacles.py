@@ -1,8 +1,8 @@
-"""Question 14's dynamic world: a robot walks to its goal while obstacles move at random.
+"""A dynamic world: a robot walks to its goal while obstacles move at random (unit 10).
 
-The sheet's `DynamicEnv` calls its obstacles "moving" but never moves them (and its state
-does not even contain them). Here they really move, one random step each per time step,
-drawn from the generator that ``reset(seed=...)`` seeds, and the observation shows them.
+The obstacles really move, one random step each per time step, drawn from the generator
+that ``reset(seed=...)`` seeds, and the observation shows them. `evaluate_outcomes` plays a
+policy and counts how its episodes end (goal, collision or time limit).
 """
 
 import numpy as np
@@ -18,7 +18,7 @@ OBSTACLE_MOVES = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))
 
 class MovingObstaclesEnv(gym.Env):
     """
-    A robot crosses a grid to a goal while obstacles wander about at random (question 14).
+    A robot crosses a grid to a goal while obstacles wander about at random.
 
     ## Description
     The robot starts in the top-left corner of a `size` x `size` grid (5 x 5 by default)
@@ -30,8 +30,7 @@ class MovingObstaclesEnv(gym.Env):
     look at where the obstacles are now.
 
     ## Action Space
-    `Discrete(4)`, FrozenLake's numbering: 0 left, 1 down, 2 right, 3 up (the sheet's code
-    uses 0 up, 1 down, 2 left, 3 right).
+    `Discrete(4)`, FrozenLake's numbering: 0 left, 1 down, 2 right, 3 up.
 
     ## Observation Space
     `Box(0, 1, (3, size, size), float32)`: three 0/1 planes, the robot's cell, the
@@ -43,8 +42,8 @@ class MovingObstaclesEnv(gym.Env):
     ``self.np_random``.
 
     ## Rewards
-    The sheet's: +1 for reaching the goal; -1 for a collision; -1 for trying to step off
-    the grid (the robot stays); `step_reward` (0 by default, as in the sheet) otherwise.
+    +1 for reaching the goal; -1 for a collision; -1 for trying to step off
+    the grid (the robot stays); `step_reward` (0 by default) otherwise.
 
     ## Episode End
     - Termination: the robot reaches the goal, or collides with an obstacle.
@@ -158,3 +157,18 @@ class MovingObstaclesEnv(gym.Env):
         last = ACTION_NAMES[self.last_action] if self.last_action is not None else None
         return text_grid(self.size, self.size, [("X" if self.collision else "R", [self.robot]),
                                                 ("*", self.obstacles), ("G", [self.goal])], last)
+
+
+def evaluate_outcomes(policy, envs, seed=20_000):
+    """Play one episode per environment side by side: (returns, reached the goal, collided).
+
+    `policy(obs_batch) -> actions`, as for `rlcourse.deep.common.evaluate`; episode i starts
+    from ``reset(seed=seed + i)``. An episode that terminates ends at the goal or in a
+    collision (``info["collision"]``); one cut off by the time limit did neither.
+    """
+    from rlcourse.deep.common import evaluate
+
+    returns, terminated, infos = evaluate(policy, envs, seed, outcomes=True)
+    collision = np.array([t and bool(info["collision"]) for t, info in zip(terminated, infos)],
+                         dtype=bool)
+    return returns, terminated & ~collision, collision

@@ -1,4 +1,4 @@
-"""The 5x5 robot world of tutorial question 11: collect every object, avoid the obstacles.
+"""A 5x5 robot world: collect every object, avoid the obstacles (unit 09).
 
 Standalone (not built on `rlcourse.envs.gridworld`): its state is the robot's cell *and*
 which objects are still lying around, which a plain cell-indexed gridworld does not hold.
@@ -10,14 +10,12 @@ from gymnasium import spaces
 
 from rlcourse.envs._render import checked_render_mode, draw_grid, text_grid, without_render_mode
 
-# FrozenLake's numbering, as in rlcourse.envs.gridworld (the sheet's code uses 0 up, 1 down,
-# 2 left, 3 right).
+# FrozenLake's numbering, as in rlcourse.envs.gridworld.
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 MOVES = {LEFT: (0, -1), DOWN: (1, 0), RIGHT: (0, 1), UP: (-1, 0)}
 ACTION_NAMES = ("left", "down", "right", "up")
 
-# The question's world: the robot starts top-left; the sheet's obstacles (2, 2) and (3, 1)
-# are joined by two more, and its single object by two more ("objects scattered").
+# The robot starts top-left; four obstacles and three objects scattered over the grid.
 DEFAULT_MAP = (
     "R...O",
     ".#.#.",
@@ -28,7 +26,7 @@ DEFAULT_MAP = (
 
 class RobotCollectEnv(gym.Env):
     """
-    A robot in a small grid collects every object while avoiding obstacles (question 11).
+    A robot in a small grid collects every object while avoiding obstacles.
 
     ## Description
     The robot starts in the cell marked ``R`` of the map and moves one cell per step.
@@ -36,7 +34,7 @@ class RobotCollectEnv(gym.Env):
     wall block the way. The episode ends when the last object is picked up, so the best
     policy is the shortest tour through all the objects that avoids the obstacles.
 
-    The default map (5x5, three objects, four obstacles; (2, 2) and (3, 1) are the sheet's)::
+    The default map (5x5, three objects, four obstacles)::
 
         R . . . O
         . # . # .
@@ -45,8 +43,7 @@ class RobotCollectEnv(gym.Env):
         O . . . .
 
     ## Action Space
-    `Discrete(4)`, FrozenLake's numbering (as `rlcourse.envs.gridworld`; the sheet's code
-    uses 0 up, 1 down, 2 left, 3 right):
+    `Discrete(4)`, FrozenLake's numbering (as `rlcourse.envs.gridworld`):
     - 0: left
     - 1: down
     - 2: right
@@ -67,7 +64,7 @@ class RobotCollectEnv(gym.Env):
     - `obstacle_reward` (-10) for trying to move into an obstacle (the robot stays);
     - `step_reward` (-1) for every other step, bumping into the outer wall included
       (the robot stays).
-    These are the sheet's numbers. On the default map the shortest tour takes 12 steps, 3 of
+    On the default map the shortest tour takes 12 steps, 3 of
     them pick up an object, so the best return is 3 * 10 - 9 = 21 (value iteration on `P`
     confirms it).
 

@@ -1,4 +1,4 @@
-"""``rlcourse train moving-obstacles``: A2C on question 14's world of moving obstacles.
+"""``rlcourse train moving-obstacles``: A2C on the world of moving obstacles (unit 10).
 
     rlcourse train moving-obstacles --seeds 0 1 2 --save-policy --out rlcourse/data/moving_obstacles --publish
 
@@ -25,7 +25,8 @@ import torch
 
 import rlcourse.envs  # noqa: F401  (registers the ids)
 from rlcourse import data
-from rlcourse.deep.common import Evaluator, evaluate
+from rlcourse.deep.common import Evaluator
+from rlcourse.envs.moving_obstacles import evaluate_outcomes
 from rlcourse_machinery import arguments
 from rlcourse.errors import UsageError
 from rlcourse_machinery.train import _runs
@@ -50,18 +51,6 @@ def add_arguments(parser):
     _runs.add_arguments(parser, "folder that receives the CSV and the policy at the end")
     parser.add_argument("--save-policy", action="store_true",
                         help="save the first seed's model at its best evaluation")
-
-
-def evaluate_outcomes(policy, envs, seed=20_000):
-    """Run one episode per env side by side: (returns, reached the goal, collided).
-
-    An episode that terminates ends at the goal or in a collision (``info["collision"]``);
-    one cut off by the time limit did neither.
-    """
-    returns, terminated, infos = evaluate(policy, envs, seed, outcomes=True)
-    collision = np.array([t and bool(info["collision"]) for t, info in zip(terminated, infos)],
-                         dtype=bool)
-    return returns, terminated & ~collision, collision
 
 
 class OutcomeLogger(Evaluator):

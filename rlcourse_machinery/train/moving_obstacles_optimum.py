@@ -87,7 +87,7 @@ def _monte_carlo(runs: dp.Simulation):
 def _a2c_monte_carlo(agent, episodes, seed, batch=500):
     """The greedy network itself (not its table) in the real environment, as the training
     command's evaluations play it."""
-    from rlcourse_machinery.train.moving_obstacles import evaluate_outcomes
+    from rlcourse.envs.moving_obstacles import evaluate_outcomes
 
     parts = []
     for first in range(0, episodes, batch):
