@@ -20,7 +20,8 @@ needs ``--publish``.
 The DQN variants are the ablations of unit 09: ``no-replay`` trains on the latest
 transition only (buffer and batch of 1), ``no-target`` bootstraps from the online network
 (target copied every step), ``neither`` does both, and ``no-target-small-lr`` is
-``no-target`` with a ten times smaller learning rate (2.3e-4). DQN runs also write
+``no-target`` with a ten times smaller learning rate (2.3e-4); ``single-q`` is the full agent
+with the max of the target network in the target instead of Double DQN's (``double_q=False``). DQN runs also write
 ``DIR/dqn_diagnostics.csv`` (columns variant, seed, step, mean_return, loss, q_batch,
 q_start, push_left; rows of the same variant and seed replaced): at each evaluation the
 mean Huber loss and the mean Q(s, a) of the replayed batches since the previous
@@ -59,6 +60,14 @@ VARIANTS = {
     "neither": {"buffer_size": 1, "batch_size": 1, "learning_starts": 1,
                 "target_update_interval": 1, "tau": 1.0},
     "no-target-small-lr": {"target_update_interval": 1, "tau": 1.0, "learning_rate": 2.3e-4},
+    "single-q": {"double_q": False},
+}
+#: A2C with the same 40 transitions per update, collected as n_envs x n_steps: only the
+#: length of the bootstrapped return changes (1 step, 5 as by default, or 20)
+A2C_VARIANTS = {
+    "full": {},
+    "n-steps-1": {"n_envs": 40, "n_steps": 1},
+    "n-steps-20": {"n_envs": 2, "n_steps": 20},
 }
 COLUMNS = ["algo", "variant", "seed", "step", "mean_return", "seconds"]
 DIAGNOSTIC_COLUMNS = ["variant", "seed", "step", "mean_return", "loss", "q_batch", "q_start",
@@ -67,8 +76,9 @@ DIAGNOSTIC_COLUMNS = ["variant", "seed", "step", "mean_return", "loss", "q_batch
 
 def add_arguments(parser):
     parser.add_argument("--algo", choices=ALGOS, required=True, help="the method to train")
-    parser.add_argument("--variant", choices=sorted(VARIANTS), default="full",
-                        help="DQN ablation (default: full)")
+    parser.add_argument("--variant", choices=sorted(set(VARIANTS) | set(A2C_VARIANTS)),
+                        default="full", help="DQN ablation, or A2C's rollout shape "
+                        "(n-steps-1, n-steps-20) (default: full)")
     parser.add_argument("--seeds", type=int, action=arguments.SEED, nargs="+", default=[0],
                         help="one run per seed (default: 0)")
     parser.add_argument("--steps", type=int, action=arguments.COUNT, default=None,
@@ -91,7 +101,7 @@ def _model(algo, variant, seed, env_id="CartPole-v1"):
     if algo == "dqn":
         return DQN(gym.make(env_id), seed=seed, **VARIANTS[variant])
     if algo == "a2c":
-        return A2C(env_id, seed=seed)
+        return A2C(env_id, seed=seed, **A2C_VARIANTS[variant])
     if algo == "one-step-ac":
         return OneStepActorCritic(gym.make(env_id), seed=seed)
     return REINFORCE(env_id, baseline=True, seed=seed, batch_episodes=4, learning_rate=0.003,
@@ -145,8 +155,10 @@ def _learn(model, algo, timesteps, callback):
 
 
 def run(args):
-    if args.variant != "full" and args.algo != "dqn":
-        raise UsageError(f"--variant {args.variant} is a DQN ablation; use it with --algo dqn")
+    allowed = {"dqn": VARIANTS, "a2c": A2C_VARIANTS}.get(args.algo, {"full": {}})
+    if args.variant not in allowed:
+        raise UsageError(f"--variant {args.variant} does not apply to --algo {args.algo}: "
+                         f"its variants are {', '.join(sorted(allowed))}")
     timesteps = args.steps or DEFAULT_STEPS[args.algo]
     files = ["curves.csv", *(["dqn_diagnostics.csv"] if args.algo == "dqn" else []),
              *([f"{args.algo}.pt"] if args.save_policy else [])]
