@@ -32,7 +32,6 @@ the ablations with it: on CartPole no discounted return exceeds 1 / (1 - 0.99) =
 `load_policy("dqn")` / `load_policy("a2c")` loads the shipped policies.
 """
 
-import csv
 import sys
 import time
 from pathlib import Path
@@ -219,12 +218,9 @@ def load_policy(algo: str = "dqn", path=None):
 
 
 def load_curves(path=None):
-    """The shipped curves: a list of dicts with numeric step, seed and mean_return."""
-    path = Path(path) if path is not None else DATA / "curves.csv"
-    with open(path, newline="") as file:
-        return [{**r, "seed": int(r["seed"]), "step": int(r["step"]),
-                 "mean_return": float(r["mean_return"]), "seconds": float(r["seconds"])}
-                for r in csv.DictReader(file)]
+    """The shipped curves (`rlcourse.data.read_csv`, the lectures' reader): a list of dicts
+    with numeric step, seed and mean_return."""
+    return data.read_csv(Path(path) if path is not None else DATA / "curves.csv")
 
 
 def load_diagnostics(path=None):
@@ -236,10 +232,4 @@ def load_diagnostics(path=None):
                          f"dqn --variant VARIANT --seeds 0 1 2 3 4 --out {path.parent}`"
                          f" (with --publish for the shipped data)")
 
-    def number(text):
-        return float(text) if text != "" else None
-
-    with open(path, newline="") as file:
-        return [{"variant": r["variant"], "seed": int(r["seed"]), "step": int(r["step"]),
-                 **{k: number(r[k]) for k in DIAGNOSTIC_COLUMNS[3:]}}
-                for r in csv.DictReader(file)]
+    return data.read_csv(path)           # the lectures' reader: empty fields become None

@@ -16,7 +16,6 @@ seed, step, mean_return), replacing earlier rows of the same env, method and see
 inside ``rlcourse/data/`` needs ``--publish``.
 """
 
-import csv
 import sys
 import time
 from pathlib import Path
@@ -143,7 +142,4 @@ def _train(args, settings, timesteps, run):
 
 def load_curves(path=None):
     """The shipped curves as a list of dicts (numeric seed, step and mean_return)."""
-    path = Path(path) if path is not None else DATA / "grids.csv"
-    with open(path, newline="") as file:
-        return [{**r, "seed": int(r["seed"]), "step": int(r["step"]),
-                 "mean_return": float(r["mean_return"])} for r in csv.DictReader(file)]
+    return data.read_csv(Path(path) if path is not None else DATA / "grids.csv")

@@ -14,13 +14,11 @@ seed's model is saved at its best evaluation and published with the log as
 `load_policy()` loads the shipped one.
 """
 
-import csv
 import sys
 import time
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import torch
 
 import rlcourse.envs  # noqa: F401  (registers the ids)
@@ -114,7 +112,5 @@ def load_policy(path=None):
 
 
 def load_curves(path=None):
-    path = Path(path) if path is not None else DATA / "moving_obstacles.csv"
-    with open(path, newline="") as file:
-        return [{k: (int(v) if k in ("seed", "step") else float(v)) for k, v in r.items()}
-                for r in csv.DictReader(file)]
+    """The shipped curves (`rlcourse.data.read_csv`, the lectures' reader)."""
+    return data.read_csv(Path(path) if path is not None else DATA / "moving_obstacles.csv")
