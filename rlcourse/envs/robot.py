@@ -64,9 +64,8 @@ class RobotCollectEnv(gym.Env):
     - `obstacle_reward` (-10) for trying to move into an obstacle (the robot stays);
     - `step_reward` (-1) for every other step, bumping into the outer wall included
       (the robot stays).
-    On the default map the shortest tour takes 12 steps, 3 of
-    them pick up an object, so the best return is 3 * 10 - 9 = 21 (value iteration on `P`
-    confirms it).
+    On the default map the shortest tour takes 12 steps, 3 of them pick up an object, so
+    the best return is 3 * 10 - 9 = 21 (value iteration on `P` confirms it).
 
     ## Episode End
     - Termination: the last object is picked up.
