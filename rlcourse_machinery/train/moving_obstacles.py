@@ -1,4 +1,4 @@
-"""``rlcourse train moving-obstacles``: A2C on question 14's world of moving obstacles.
+"""``rlcourse train moving-obstacles``: A2C on the world of moving obstacles (unit 10).
 
     rlcourse train moving-obstacles --seeds 0 1 2 --save-policy --out rlcourse/data/moving_obstacles --publish
 
@@ -14,18 +14,17 @@ seed's model is saved at its best evaluation and published with the log as
 `load_policy()` loads the shipped one.
 """
 
-import csv
 import sys
 import time
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import torch
 
 import rlcourse.envs  # noqa: F401  (registers the ids)
 from rlcourse import data
-from rlcourse.deep.common import Evaluator, evaluate
+from rlcourse.deep.common import Evaluator
+from rlcourse.envs.moving_obstacles import evaluate_outcomes
 from rlcourse_machinery import arguments
 from rlcourse.errors import UsageError
 from rlcourse_machinery.train import _runs
@@ -50,18 +49,6 @@ def add_arguments(parser):
     _runs.add_arguments(parser, "folder that receives the CSV and the policy at the end")
     parser.add_argument("--save-policy", action="store_true",
                         help="save the first seed's model at its best evaluation")
-
-
-def evaluate_outcomes(policy, envs, seed=20_000):
-    """Run one episode per env side by side: (returns, reached the goal, collided).
-
-    An episode that terminates ends at the goal or in a collision (``info["collision"]``);
-    one cut off by the time limit did neither.
-    """
-    returns, terminated, infos = evaluate(policy, envs, seed, outcomes=True)
-    collision = np.array([t and bool(info["collision"]) for t, info in zip(terminated, infos)],
-                         dtype=bool)
-    return returns, terminated & ~collision, collision
 
 
 class OutcomeLogger(Evaluator):
@@ -125,7 +112,5 @@ def load_policy(path=None):
 
 
 def load_curves(path=None):
-    path = Path(path) if path is not None else DATA / "moving_obstacles.csv"
-    with open(path, newline="") as file:
-        return [{k: (int(v) if k in ("seed", "step") else float(v)) for k, v in r.items()}
-                for r in csv.DictReader(file)]
+    """The shipped curves (`rlcourse.data.read_csv`, the lectures' reader)."""
+    return data.read_csv(Path(path) if path is not None else DATA / "moving_obstacles.csv")
