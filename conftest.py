@@ -20,7 +20,8 @@ collect_ignore = ["exercises", "tools", "build", "my-work"]
 #: test files whose module-scoped fixtures (a trained run, a solved model) are built once
 #: per worker: their tests stay together
 SHARED_FIXTURES = {"test_bad_input.py", "test_browser.py", "test_car_rental.py",
-                   "test_fetchslide_train.py", "test_grading_protocol_attacks.py"}
+                   "test_fetchslide_train.py", "test_grading_protocol_attacks.py",
+                   "test_lecture_03.py"}
 
 
 def pytest_collection_modifyitems(config, items):
