@@ -344,7 +344,8 @@ def test_every_units_exploration_redraws_when_its_control_moves(course, lab, tmp
             page.set_default_timeout(180_000)
             page.goto(lab.replace("notebooks/00_start_here.ipynb", "my-work/explorations.ipynb"))
             page.locator(".lm-TabBar-tab", has_text="explorations.ipynb").wait_for()
-            page.locator(".jp-NotebookPanel .jp-Notebook-cell").first.wait_for()
+            # the lab may also restore the notebooks of the other test, in hidden panels
+            page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-cell").first.wait_for()
             wait_for_kernel(page)
             page.get_by_role("menuitem", name="Run", exact=True).click()
             page.get_by_role("menuitem", name="Run All Cells", exact=True).click()

@@ -21,8 +21,9 @@ id, ``.learn(total_timesteps)``, ``.predict(obs, deterministic=False)`` returnin
 ``(action, None)`` (epsilon-greedy unless ``deterministic=True``), ``.save(path)`` and
 ``DQN.load(path)``. Every hyperparameter is an explicit keyword argument with a default
 (CleanRL style); with the defaults the greedy policy first reaches a mean of 475 on CartPole-v1
-within 50,000 steps on each of seeds 0-4 (unit 09's curves, ``rlcourse.data.load("cartpole",
-"curves.csv")``), though, as is usual for DQN on CartPole, it can fall back later.
+within 50,000 steps: at 22,000, 34,000, 42,000, 12,000 and 40,000 steps for seeds 0-4
+(unit 09's curves, ``rlcourse.data.load("cartpole", "curves.csv")``, rows dqn/full), though,
+as is usual for DQN on CartPole, it can fall back later.
 """
 
 import numpy as np

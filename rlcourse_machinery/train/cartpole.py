@@ -156,8 +156,11 @@ def _learn(model, algo, timesteps, callback):
 def run(args):
     allowed = {"dqn": VARIANTS, "a2c": A2C_VARIANTS}.get(args.algo, {"full": {}})
     if args.variant not in allowed:
-        raise UsageError(f"--variant {args.variant} does not apply to --algo {args.algo}: "
-                         f"its variants are {', '.join(sorted(allowed))}")
+        owners = [algo for algo, variants in (("dqn", VARIANTS), ("a2c", A2C_VARIANTS))
+                  if args.variant in variants]
+        use = f"; use it with --algo {owners[0]}" if owners else ""
+        raise UsageError(f"--variant {args.variant} does not apply to --algo {args.algo} "
+                         f"(its variants: {', '.join(sorted(allowed))}){use}")
     timesteps = args.steps or DEFAULT_STEPS[args.algo]
     files = ["curves.csv", *(["dqn_diagnostics.csv"] if args.algo == "dqn" else []),
              *([f"{args.algo}.pt"] if args.save_policy else [])]
