@@ -202,3 +202,138 @@ RIGHT = [
     ("06.td_control", "a target function per method", control_right),
     ("06.td_control", "the mutants' own loop without mistakes", control_the_mutants_way),
 ]
+
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def expected_argmax_gets_the_share(*args):  # right: tied actions have the same value
+    def value(row, eps):
+        pi = np.full(len(row), eps / len(row))
+        pi[np.argmax(row)] += 1 - eps
+        return pi @ row
+    return _expected(*args, value=value)
+
+
+def expected_epsilon_over_the_others(*args):  # eps / (n - 1) to the others, 1 - eps to greedy
+    def value(row, eps):
+        pi = np.full(len(row), eps / (len(row) - 1))
+        pi[np.argmax(row)] = 1 - eps
+        return pi @ row
+    return _expected(*args, value=value)
+
+
+def expected_row_of_the_current_state(Q, state, action, reward, next_state, terminated, alpha,
+                                      gamma, epsilon):  # Q[state] where Q[next_state] belongs
+    return _expected(Q, state, action, reward, state, terminated, alpha, gamma, epsilon)
+
+
+def expected_no_alpha(Q, state, action, reward, next_state, terminated, alpha, gamma, epsilon):
+    row = Q[next_state]
+    best = row == row.max()
+    pi = epsilon / len(row) + (1 - epsilon) * best / best.sum()
+    target = reward if terminated else reward + gamma * float(pi @ row)
+    delta = target - Q[state, action]
+    Q[state, action] = target  # the target written in, as if alpha were 1
+    return delta
+
+
+def expected_error_after_the_update(Q, state, action, reward, next_state, terminated, alpha,
+                                    gamma, epsilon):
+    row = Q[next_state]
+    best = row == row.max()
+    pi = epsilon / len(row) + (1 - epsilon) * best / best.sum()
+    target = reward if terminated else reward + gamma * float(pi @ row)
+    Q[state, action] += alpha * (target - Q[state, action])
+    return target - Q[state, action]
+
+
+def _control2(env, method, n_episodes, alpha, gamma, epsilon, seed, initial_value=0.0, *,
+              draw_after=False, reseed_env=False, rng_per_episode=False, keep_total=False,
+              zeros=False):
+    rng = np.random.default_rng(seed)
+    Q = np.full((env.observation_space.n, env.action_space.n),
+                0.0 if zeros else float(initial_value))
+    returns, total = np.zeros(n_episodes), 0.0
+    for episode in range(n_episodes):
+        if rng_per_episode:
+            rng = np.random.default_rng(seed)
+        state, _ = env.reset(seed=seed if (episode == 0 or reseed_env) else None)
+        action = policies.epsilon_greedy(Q[state], epsilon, rng)
+        if not keep_total:
+            total = 0.0
+        while True:
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            draw = None if terminated else (lambda s=next_state: policies.epsilon_greedy(
+                Q[s], epsilon, rng))
+            next_action = draw() if (draw is not None and not draw_after) else None
+            if method == "sarsa":
+                if draw_after and draw is not None:
+                    next_action = draw()
+                bootstrap = 0.0 if terminated else Q[next_state, next_action]
+                Q[state, action] += alpha * (reward + gamma * bootstrap - Q[state, action])
+            elif method == "q_learning":
+                tabular.q_learning_update(Q, state, action, reward, next_state, terminated,
+                                          alpha, gamma)
+            else:
+                _expected(Q, state, action, reward, next_state, terminated, alpha, gamma,
+                          epsilon)
+            if draw_after and draw is not None and next_action is None:
+                next_action = draw()  # after the update: Q has changed
+            state, action = next_state, next_action
+            if terminated or truncated:
+                break
+        returns[episode] = total
+    return Q, returns
+
+
+def control_draws_the_next_action_after_the_update(*args):
+    return _control2(*args, draw_after=True)
+
+
+def control_resets_with_the_seed_every_episode(*args):
+    return _control2(*args, reseed_env=True)
+
+
+def control_new_generator_every_episode(*args):
+    return _control2(*args, rng_per_episode=True)
+
+
+def control_running_total_never_reset(*args):  # returns[k] is the total up to episode k
+    return _control2(*args, keep_total=True)
+
+
+def control_ignores_initial_value(*args):
+    return _control2(*args, zeros=True)
+
+
+def expected_greedy_gets_its_share_twice(*args):  # eps / n + (1 - eps) + eps / n again
+    def value(row, eps):
+        pi = np.full(len(row), eps / len(row))
+        best = row == row.max()
+        pi = pi + best * ((1 - eps) / best.sum() + eps / len(row))
+        return pi @ row
+    return _expected(*args, value=value)
+
+
+WRONG += [
+    ("06.expected_sarsa_update", "eps / (n - 1) to the others, 1 - eps to the greedy one",
+     expected_epsilon_over_the_others),
+    ("06.expected_sarsa_update", "the expectation over Q[state]", expected_row_of_the_current_state),
+    ("06.expected_sarsa_update", "no alpha: the target written in", expected_no_alpha),
+    ("06.expected_sarsa_update", "the greedy actions get epsilon / n twice",
+     expected_greedy_gets_its_share_twice),
+    ("06.expected_sarsa_update", "TD error after the update", expected_error_after_the_update),
+    ("06.td_control", "draws A' after the update",
+     control_draws_the_next_action_after_the_update),
+    ("06.td_control", "resets with the seed every episode",
+     control_resets_with_the_seed_every_episode),
+    ("06.td_control", "a new generator every episode", control_new_generator_every_episode),
+    ("06.td_control", "the running total is never reset", control_running_total_never_reset),
+    ("06.td_control", "initial_value ignored", control_ignores_initial_value),
+]
+
+RIGHT += [
+    ("06.expected_sarsa_update", "np.argmax gives one tied action the greedy share (tied "
+     "values are equal, so the expectation is the same)", expected_argmax_gets_the_share),
+]

@@ -165,10 +165,15 @@ CLIFF_SHORT = dict(n_episodes=20, alpha=0.5, gamma=1.0, epsilon=0.1, seed=1, ini
 
 @EXERCISE.check("06.td_control", points=1)
 def sarsa_matches_the_box(td_control):
-    """SARSA, 20 cliff episodes: the same table and returns as S&B's box with the same seed"""
+    """SARSA, 20 cliff episodes, then 30 on the slippery lake (whose slips come from the
+    environment's generator, seeded once): the same table and returns as S&B's box"""
     _same_as_the_box(td_control, "sarsa", {}, **CLIFF_SHORT, what="the cliff",
                      hint="SARSA's target is R + gamma Q[next_state, next_action], with the "
                      "next action that the agent then really takes (not the max). " + PROTOCOL)
+    _same_as_the_box(td_control, "sarsa", dict(id="FrozenLake-v1"), 30, 0.5, 0.9, 0.2, 3, 0.0,
+                     "the slippery lake (its slips are random)", "Seed the environment once: "
+                     "env.reset(seed=seed) for the first episode, env.reset() after, so the "
+                     "slips go on from one episode to the next. " + PROTOCOL)
 
 
 @EXERCISE.check("06.td_control", points=1)
