@@ -383,3 +383,213 @@ RIGHT = [
     ("07.train", "lists in a fixed order", train_right),
     ("07.train", "the mutants' own loop without mistakes", train_the_mutants_way),
 ]
+
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def softmax_max_over_columns(z):  # axis=0: each column's max, fine for 1-D only
+    z = np.asarray(z, dtype=float)
+    e = np.exp(z - np.max(z, axis=0, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def softmax_minus_mean(z):  # the mean subtracted: [-1000, 0, 1000] still overflows
+    z = np.asarray(z, dtype=float)
+    e = np.exp(z - np.mean(z, axis=-1, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def softmax_clipped_logits(z):  # clipping instead of shifting
+    e = np.exp(np.clip(np.asarray(z, dtype=float), -50, 50))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def softmax_unshifted_denominator(z):  # the shift only in the numerator
+    z = np.asarray(z, dtype=float)
+    return np.exp(z - np.max(z, axis=-1, keepdims=True)) / np.exp(z).sum(axis=-1, keepdims=True)
+
+
+def softmax_divided_by_the_max(z):  # z / max instead of z - max
+    z = np.asarray(z, dtype=float)
+    e = np.exp(z / np.abs(z).max(axis=-1, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def gradient_minus_one_everywhere(W, b, s, a, R):  # pi - 1 instead of pi - onehot(a)
+    g = R * (_sm(s @ W + b) - 1.0)
+    return np.outer(s, g), g
+
+
+def gradient_of_pi_not_log_pi(W, b, s, a, R):  # d pi[a] / dz: forgets the log
+    pi = _sm(s @ W + b)
+    g = -R * pi[a] * (np.eye(len(b))[a] - pi)
+    return np.outer(s, g), g
+
+
+def gradient_onehot_of_the_greedy_action(W, b, s, a, R):
+    pi = _sm(s @ W + b)
+    g = R * (pi - np.eye(len(b))[np.argmax(pi)])
+    return np.outer(s, g), g
+
+
+def gradient_only_the_chosen_entry(W, b, s, a, R):  # R (pi[a] - 1) at a, 0 elsewhere
+    pi = _sm(s @ W + b)
+    g = np.zeros(len(b))
+    g[a] = R * (pi[a] - 1.0)
+    return np.outer(s, g), g
+
+
+def gradient_dw_times_w(W, b, s, a, R):  # dW = W * dz (the weights, not the input)
+    g = R * (_sm(s @ W + b) - np.eye(len(b))[a])
+    return W * g[None, :], g
+
+
+def adam_uses_g_not_m(theta, g, m, v, t, lr=0.1, beta1=0.9, beta2=0.999, eps=1e-8):
+    m = beta1 * m + (1 - beta1) * g
+    v = beta2 * v + (1 - beta2) * g**2
+    return theta - lr * g / (np.sqrt(v / (1 - beta2**t)) + eps), m, v
+
+
+def adam_returns_corrected_moments(theta, g, m, v, t, lr=0.1, beta1=0.9, beta2=0.999, eps=1e-8):
+    m = (beta1 * m + (1 - beta1) * g) / (1 - beta1**t)  # m_hat kept as the new m
+    v = (beta2 * v + (1 - beta2) * g**2) / (1 - beta2**t)
+    return theta - lr * m / (np.sqrt(v) + eps), m, v
+
+
+def adam_no_sqrt(theta, g, m, v, t, lr=0.1, beta1=0.9, beta2=0.999, eps=1e-8):
+    m = beta1 * m + (1 - beta1) * g
+    v = beta2 * v + (1 - beta2) * g**2
+    return theta - lr * (m / (1 - beta1**t)) / (v / (1 - beta2**t) + eps), m, v
+
+
+def adam_beta1_for_both(theta, g, m, v, t, lr=0.1, beta1=0.9, beta2=0.999, eps=1e-8):
+    m = beta1 * m + (1 - beta1) * g
+    v = beta1 * v + (1 - beta1) * g**2
+    return theta - lr * (m / (1 - beta1**t)) / (np.sqrt(v / (1 - beta1**t)) + eps), m, v
+
+
+def adam_corrections_swapped(theta, g, m, v, t, lr=0.1, beta1=0.9, beta2=0.999, eps=1e-8):
+    m = beta1 * m + (1 - beta1) * g
+    v = beta2 * v + (1 - beta2) * g**2
+    return theta - lr * (m / (1 - beta2**t)) / (np.sqrt(v / (1 - beta1**t)) + eps), m, v
+
+
+def forward_sigmoid(params, X):
+    h = 1.0 / (1.0 + np.exp(-(X @ params["W1"] + params["b1"])))
+    return _softmax(h @ params["W2"] + params["b2"]), h
+
+
+def forward_tanh_on_the_logits_too(params, X):
+    h = np.tanh(X @ params["W1"] + params["b1"])
+    return _softmax(np.tanh(h @ params["W2"] + params["b2"])), h
+
+
+def forward_forgets_b1(params, X):
+    h = np.tanh(X @ params["W1"])
+    return _softmax(h @ params["W2"] + params["b2"]), h
+
+
+def forward_returns_the_preactivation(params, X):  # pi right, h before the tanh
+    a = X @ params["W1"] + params["b1"]
+    return _softmax(np.tanh(a) @ params["W2"] + params["b2"]), a
+
+
+def backward_mean_for_the_biases(params, X, h, pi, actions, weights):  # db = dz.mean: 1/N twice
+    grads = _backward(params, X, h, pi, actions, weights)
+    N = len(actions)
+    grads["b2"], grads["b1"] = grads["b2"] / N, grads["b1"] / N
+    return grads
+
+
+def backward_w2_not_transposed(params, X, h, pi, actions, weights):  # dh = dz @ W2
+    N = len(actions)
+    dz = pi.copy()
+    dz[np.arange(N), actions] -= 1.0
+    dz = dz * weights[:, None] / N
+    da = (dz @ params["W2"]) * (1.0 - h**2)
+    return {"W2": h.T @ dz, "b2": dz.sum(axis=0), "W1": X.T @ da, "b1": da.sum(axis=0)}
+
+
+def backward_tanh_applied_again(params, X, h, pi, actions, weights):  # 1 - tanh(h)**2
+    N = len(actions)
+    dz = pi.copy()
+    dz[np.arange(N), actions] -= 1.0
+    dz = dz * weights[:, None] / N
+    da = (dz @ params["W2"].T) * (1.0 - np.tanh(h)**2)
+    return {"W2": h.T @ dz, "b2": dz.sum(axis=0), "W1": X.T @ da, "b1": da.sum(axis=0)}
+
+
+def backward_db1_before_the_tanh_derivative(params, X, h, pi, actions, weights):
+    grads = _backward(params, X, h, pi, actions, weights)
+    N = len(actions)
+    dz = pi.copy()
+    dz[np.arange(N), actions] -= 1.0
+    grads["b1"] = (dz * weights[:, None] / N @ params["W2"].T).sum(axis=0)
+    return grads
+
+
+def train_forgets_lr(X, actions, weights, n_actions, hidden, lr, n_steps, seed):
+    """adam_step's default lr = 0.1 whatever lr is asked for."""
+    return _train(X, actions, weights, n_actions, hidden, 0.1, n_steps, seed)
+
+
+def train_t_from_zero(*args):  # t = 0, 1, ...: the first bias correction divides by zero
+    return _train(*args, t_from_zero_plus=0)
+
+
+def train_unit_variance_init(*args):
+    def init(n_in, hidden, n_out, seed):
+        rng = np.random.default_rng(seed)
+        return {"W1": rng.normal(0.0, 1.0, (n_in, hidden)), "b1": np.zeros(hidden),
+                "W2": rng.normal(0.0, 1.0, (hidden, n_out)), "b2": np.zeros(n_out)}
+    return _train(*args, init=init)
+
+
+def train_one_step_short(X, actions, weights, n_actions, hidden, lr, n_steps, seed):
+    """range(1, n_steps): one loss too few"""
+    return _train(X, actions, weights, n_actions, hidden, lr, n_steps - 1, seed)
+
+
+def train_generator_per_layer(*args):  # default_rng(seed) again for W2: the same draws
+    def init(n_in, hidden, n_out, seed):
+        W1 = np.random.default_rng(seed).normal(0.0, 1.0 / np.sqrt(n_in), (n_in, hidden))
+        W2 = np.random.default_rng(seed).normal(0.0, 1.0 / np.sqrt(hidden), (hidden, n_out))
+        return {"W1": W1, "b1": np.zeros(hidden), "W2": W2, "b2": np.zeros(n_out)}
+    return _train(*args, init=init)
+
+
+def train_ignores_weights(X, actions, weights, n_actions, hidden, lr, n_steps, seed):
+    return _train(X, actions, np.ones(len(actions)), n_actions, hidden, lr, n_steps, seed)
+
+
+WRONG += [
+    ("07.softmax", "max over axis 0", softmax_max_over_columns),
+    ("07.softmax", "subtracts the mean", softmax_minus_mean),
+    ("07.softmax", "clips the logits to [-50, 50]", softmax_clipped_logits),
+    ("07.softmax", "the shift in the numerator only", softmax_unshifted_denominator),
+    ("07.softmax", "divides by the largest |z|", softmax_divided_by_the_max),
+    ("07.reinforce_gradient", "pi - 1 instead of pi - onehot", gradient_minus_one_everywhere),
+    ("07.reinforce_gradient", "the gradient of pi[a], not of log pi[a]", gradient_of_pi_not_log_pi),
+    ("07.reinforce_gradient", "onehot of the greedy action", gradient_onehot_of_the_greedy_action),
+    ("07.reinforce_gradient", "only the chosen action's entry", gradient_only_the_chosen_entry),
+    ("07.reinforce_gradient", "dW = W * dz", gradient_dw_times_w),
+    ("07.adam_step", "g in the step instead of m_hat", adam_uses_g_not_m),
+    ("07.adam_step", "returns the bias-corrected moments", adam_returns_corrected_moments),
+    ("07.adam_step", "no square root", adam_no_sqrt),
+    ("07.adam_step", "beta1 for v too", adam_beta1_for_both),
+    ("07.adam_step", "the two bias corrections swapped", adam_corrections_swapped),
+    ("07.forward", "sigmoid instead of tanh", forward_sigmoid),
+    ("07.forward", "tanh on the logits too", forward_tanh_on_the_logits_too),
+    ("07.forward", "forgets b1", forward_forgets_b1),
+    ("07.forward", "returns the hidden layer before the tanh", forward_returns_the_preactivation),
+    ("07.backward", "the biases' gradients divided by N again", backward_mean_for_the_biases),
+    ("07.backward", "dh = dz @ W2, not W2.T", backward_w2_not_transposed),
+    ("07.backward", "1 - tanh(h)**2: the tanh applied twice", backward_tanh_applied_again),
+    ("07.backward", "db1 before the tanh derivative", backward_db1_before_the_tanh_derivative),
+    ("07.train", "adam_step's default lr", train_forgets_lr),
+    ("07.train", "t counts from 0", train_t_from_zero),
+    ("07.train", "unit-variance initial weights", train_unit_variance_init),
+    ("07.train", "one step too few", train_one_step_short),
+    ("07.train", "a new generator for each layer", train_generator_per_layer),
+    ("07.train", "ignores the weights", train_ignores_weights),
+]

@@ -178,9 +178,11 @@ def _check_adam(adam_step, theta, gs, what, lr=0.1, beta1=0.9, beta2=0.999, eps=
 
 @EXERCISE.check("07.adam_step", points=1)
 def first_adam_step_moves_by_lr(adam_step):
-    """the first step moves each parameter by lr against the sign of its gradient"""
+    """the first step moves each parameter by lr against the sign of its gradient; the
+    second, with another gradient, steps by the moments m_hat / sqrt(v_hat)"""
     _check_adam(adam_step, np.array([0.3, 0.2, 0.1, 0.4]),
-                [np.array([-0.2612, -0.2363, -0.2138, 0.7113])], "one step from the seed's row")
+                [np.array([-0.2612, -0.2363, -0.2138, 0.7113]),
+                 np.array([0.1, -0.3, 0.05, 0.2])], "two steps from the seed's row")
 
 
 @EXERCISE.check("07.adam_step", points=2, hidden=True)
@@ -379,14 +381,16 @@ def _check_train_against_torch(train, X, actions, weights, n_actions, hidden, lr
                      "torch.optim.Adam", rtol=1e-5, atol=1e-8)
 
 
-TOY = dict(X=np.eye(4)[[0, 1, 2, 3, 1]], actions=[1, 3, 0, 2, 3], weights=[1.0, 1.0, 1.0, 1.0, 1.0],
-           n_actions=4, hidden=3, lr=0.1, n_steps=20, seed=0)
+TOY = dict(X=np.eye(4)[[0, 1, 2, 3, 1]], actions=[1, 3, 0, 2, 3], weights=[1.0, 0.5, 2.0, 1.0, 1.5],
+           n_actions=4, hidden=3, lr=0.05, n_steps=20, seed=0)
 
 
 @EXERCISE.check("07.train", points=2)
 def train_matches_torch(train):
-    """20 Adam steps on a toy batch: the same losses and weights as torch.optim.Adam"""
-    _check_train_against_torch(train, **TOY, what="a 4-3-4 network, 20 steps")
+    """20 Adam steps (lr 0.05) on a toy batch with weights: the same losses and weights as
+    torch.optim.Adam"""
+    _check_train_against_torch(train, **TOY, what="a 4-3-4 network, weights [1, 0.5, 2, 1, "
+                               "1.5], lr 0.05, 20 steps")
 
 
 def _frozenlake_task():
