@@ -1,5 +1,7 @@
 """Exercise 08: wrong and right returns_to_go, normalize_returns, reinforce_loss, train_reinforce."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -128,7 +130,8 @@ def _reference_rtg(rewards, gamma):
 
 
 def _train(n_episodes=300, seed=0, sign=1.0, step=True, action_zero=False, last_batch=False,
-           reward_weights=False):
+           reward_weights=False, full_batches=False, discounted_record=False, no_reset=False,
+           per_step_rewards=False, return_baseline=False):
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -141,7 +144,7 @@ def _train(n_episodes=300, seed=0, sign=1.0, step=True, action_zero=False, last_
     obs, _ = env.reset(seed=seed)
     while len(returns) < n_episodes:
         observations, actions, targets, batch_returns = [], [], [], []
-        for _ in range(min(5, n_episodes - len(returns))):
+        for _ in range(5 if full_batches else min(5, n_episodes - len(returns))):
             rewards, done = [], False
             while not done:
                 with torch.no_grad():
@@ -155,9 +158,14 @@ def _train(n_episodes=300, seed=0, sign=1.0, step=True, action_zero=False, last_
                 done = terminated or truncated
             targets.append(np.array(rewards) if reward_weights
                            else _reference_rtg(np.array(rewards), 0.99))
-            returns.append(float(np.sum(rewards)))
+            if per_step_rewards:
+                returns.extend(rewards)
+            else:
+                returns.append(float(_reference_rtg(np.array(rewards), 0.99)[0])
+                               if discounted_record else float(np.sum(rewards)))
             batch_returns.append(returns[-1])
-            obs, _ = env.reset()
+            if not no_reset:
+                obs, _ = env.reset()
         states = torch.as_tensor(np.array(observations), dtype=torch.float32)
         targets = torch.as_tensor(np.concatenate(targets), dtype=torch.float32)
         values = baseline(states).squeeze(-1)
@@ -176,12 +184,16 @@ def _train(n_episodes=300, seed=0, sign=1.0, step=True, action_zero=False, last_
         bopt.zero_grad()
         bl.backward()
         bopt.step()
+    if return_baseline:
+        return baseline, returns
     return policy, (batch_returns if last_batch else returns)
 
 
 def _variant(**flags):
     def train_reinforce(n_episodes=300, seed=0):
-        return _train(n_episodes, seed, **flags)
+        with warnings.catch_warnings():  # no_reset steps a finished CartPole: gymnasium warns
+            warnings.simplefilter("ignore", UserWarning)
+            return _train(n_episodes, seed, **flags)
     return train_reinforce
 
 
@@ -267,4 +279,101 @@ RIGHT = [
     ("08.normalize_returns", "mean and std by hand", norm_by_hand),
     ("08.reinforce_loss", "a dot product", loss_dot),
     ("08.train_reinforce", "Categorical, F.mse_loss, cumsum returns", train_other_way),
+]
+
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def rtg_discounts_its_own_reward(rewards, gamma):  # G_t = gamma (r_t + G_(t+1))
+    out, running = np.zeros(len(rewards)), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = gamma * (rewards[t] + running)
+        out[t] = running
+    return out
+
+
+def rtg_discount_from_the_episode_start(rewards, gamma):  # sum_k>=t gamma^k r_k, not gamma^(k-t)
+    rewards = np.asarray(rewards, float)
+    discounted = rewards * gamma ** np.arange(len(rewards))
+    return np.cumsum(discounted[::-1])[::-1].copy()
+
+
+def rtg_loop_stops_before_step_zero(rewards, gamma):  # range(len - 1, 0, -1): G_0 stays 0
+    out, running = np.zeros(len(rewards)), 0.0
+    for t in range(len(rewards) - 1, 0, -1):
+        running = rewards[t] + gamma * running
+        out[t] = running
+    return out
+
+
+def rtg_forgets_return(rewards, gamma):
+    out, running = np.zeros(len(rewards)), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = rewards[t] + gamma * running
+        out[t] = running
+
+
+def norm_by_variance(x):
+    x = np.asarray(x, float)
+    return (x - x.mean()) / (x.var() + 1e-8)
+
+
+def norm_epsilon_outside(x):  # (x - mean) / std + 1e-8: NaN for one step
+    x = np.asarray(x, float)
+    with np.errstate(all="ignore"):
+        return (x - x.mean()) / x.std() + 1e-8
+
+
+def norm_min_max(x):
+    x = np.asarray(x, float)
+    return (x - x.min()) / (x.max() - x.min() + 1e-8)
+
+
+def norm_in_place_no_return(x):
+    x -= x.mean()
+    x /= x.std() + 1e-8
+
+
+def norm_median(x):  # the median for the centre
+    x = np.asarray(x, float)
+    return (x - np.median(x)) / (x.std() + 1e-8)
+
+
+def loss_of_probabilities(log_probs, weights):  # exp: the probabilities, not their logs
+    return -(torch.exp(log_probs) * weights.detach()).sum()
+
+
+def loss_product_of_sums(log_probs, weights):
+    return -log_probs.sum() * weights.detach().sum()
+
+
+def loss_keepdim(log_probs, weights):  # shape (1,), not a scalar
+    return -(log_probs * weights.detach()).sum(dim=0, keepdim=True)
+
+
+def loss_under_no_grad(log_probs, weights):  # "the weights are constants": no_grad for all
+    with torch.no_grad():
+        return -(log_probs * weights).sum()
+
+
+WRONG += [
+    ("08.returns_to_go", "gamma times its own reward too", rtg_discounts_its_own_reward),
+    ("08.returns_to_go", "discounted from the episode's start", rtg_discount_from_the_episode_start),
+    ("08.returns_to_go", "the loop stops before step 0", rtg_loop_stops_before_step_zero),
+    ("08.returns_to_go", "forgets to return the array", rtg_forgets_return),
+    ("08.normalize_returns", "divides by the variance", norm_by_variance),
+    ("08.normalize_returns", "1e-8 added after the division", norm_epsilon_outside),
+    ("08.normalize_returns", "min-max scaling", norm_min_max),
+    ("08.normalize_returns", "in place, returns None", norm_in_place_no_return),
+    ("08.normalize_returns", "the median for the centre", norm_median),
+    ("08.reinforce_loss", "exp(log_probs): probabilities times weights", loss_of_probabilities),
+    ("08.reinforce_loss", "sum of log-probs times sum of weights", loss_product_of_sums),
+    ("08.reinforce_loss", "shape (1,) from keepdim", loss_keepdim),
+    ("08.reinforce_loss", "the whole loss under torch.no_grad()", loss_under_no_grad),
+    ("08.train_reinforce", "always full batches of 5 (7 episodes asked, 10 run)",
+     _variant(full_batches=True)),
+    ("08.train_reinforce", "records the discounted return G_0", _variant(discounted_record=True)),
+    ("08.train_reinforce", "no reset between episodes", _variant(no_reset=True)),
+    ("08.train_reinforce", "returns every step's reward", _variant(per_step_rewards=True)),
+    ("08.train_reinforce", "returns the baseline network", _variant(return_baseline=True)),
 ]

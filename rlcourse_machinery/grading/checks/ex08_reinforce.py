@@ -92,8 +92,9 @@ def _check_normalize(normalize_returns, values, what):
 
 @EXERCISE.check("08.normalize_returns", points=1)
 def normalize_three_returns(normalize_returns):
-    """returns [3, 2, 1] become mean 0, std 1"""
+    """returns [3, 2, 1] and [4, 1, 1] become mean 0, std 1"""
     _check_normalize(normalize_returns, [3.0, 2.0, 1.0], "returns [3, 2, 1]")
+    _check_normalize(normalize_returns, [4.0, 1.0, 1.0], "returns [4, 1, 1] (mean 2)")
 
 
 @EXERCISE.check("08.normalize_returns", points=1)
@@ -186,10 +187,7 @@ def _check_training(train_reinforce, seed, test_seeds, what):
     expect(len(returns) == TRAIN_EPISODES,
            f"{what}: with n_episodes={TRAIN_EPISODES} you returned {len(returns)} training "
            f"returns; give one per episode, {TRAIN_EPISODES} in all")
-    outside = returns[(returns < 1) | (returns > 500)]
-    if outside.size:
-        expect(False, f"{what}: a CartPole return is the number of steps, 1 to 500; yours "
-               f"include {_number(outside[0])}")
+    _expect_step_counts(returns, what)
     scores = _greedy_returns(policy, test_seeds)
     expect(scores.mean() >= BALANCED,
            f"{what}: your trained policy, acting greedily, kept the pole up for "
@@ -200,6 +198,41 @@ def _check_training(train_reinforce, seed, test_seeds, what):
            "zero_grad, backward, step after every batch; log-probabilities of the actions "
            "you took, in the order you took them; weights from the returns to go minus the "
            "baseline, normalised over the batch")
+
+
+SHORT_EPISODES = 7
+
+
+@EXERCISE.check("08.train_reinforce", points=1)
+def one_return_per_episode(train_reinforce):
+    """7 episodes (a batch of 5, then one of 2): 7 returns, each a number of steps, and a
+    policy with two outputs"""
+    import torch
+
+    what = f"n_episodes={SHORT_EPISODES}, seed 0"
+    policy, returns = returned_network(train_reinforce(n_episodes=SHORT_EPISODES, seed=0),
+                                       what, "train_reinforce", "policy", "returns",
+                                       "the policy network (an mlp)")
+    returns = as_numbers(returns)
+    expect(returns is not None, f"{what}: the second thing returned should be the list of "
+           "training returns (numbers)")
+    expect(len(returns) == SHORT_EPISODES, f"{what}: you returned {len(returns)} training "
+           f"returns; give one per episode, {SHORT_EPISODES} in all (the last batch has "
+           "only the 2 episodes that are left)")
+    _expect_step_counts(returns, what)
+    with torch.no_grad():
+        out = np.asarray(policy(torch.zeros((1, 4))).detach(), dtype=float)
+    expect(out.size == 2, f"{what}: the policy returned maps a CartPole observation to "
+           f"{out.size} numbers; it should give the 2 logits of the actions (the policy "
+           "network, not the baseline)")
+
+
+def _expect_step_counts(returns, what):
+    outside = returns[(returns < 1) | (returns > 500) | (returns != np.round(returns))]
+    expect(outside.size == 0, f"{what}: a CartPole return is the number of steps the "
+           f"episode lasted (the sum of its rewards of 1, undiscounted), 1 to 500; yours "
+           f"include {_number(outside[0]) if outside.size else ''}. Hint: reset the "
+           "environment after every episode, terminated or truncated")
 
 
 @EXERCISE.check("08.train_reinforce", points=3)
