@@ -118,7 +118,8 @@ def l_mse(q_net, target_net, batch, gamma):
 
 
 def _train(total_steps=3000, seed=0, store_done=False, stale_obs=False, no_mask=False,
-           late_action=False, pair=False, never_sync=False):
+           late_action=False, pair=False, never_sync=False, row_late=False, reseed=False,
+           reset_on_terminated_only=False, one_hot_store=False):
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -142,10 +143,11 @@ def _train(total_steps=3000, seed=0, store_done=False, stale_obs=False, no_mask=
         nobs, r, term, trunc, _ = env.step(a)
         stored = previous if late_action else a
         previous = a
+        row = min(t + 1, total_steps - 1) if row_late else t
         for k, v in zip(B, (obs, stored, r, nobs, (term or trunc) if store_done else term)):
-            B[k][t] = v
-        if term or trunc:
-            obs = env.reset()[0]
+            B[k][row] = v
+        if term or (trunc and not reset_on_terminated_only):
+            obs = env.reset(seed=seed if reseed else None)[0]
         elif not stale_obs:
             obs = nobs
         if t >= 200:
@@ -161,6 +163,8 @@ def _train(total_steps=3000, seed=0, store_done=False, stale_obs=False, no_mask=
             opt.step()
         if t % 100 == 0 and not never_sync:
             target_net.load_state_dict(q_net.state_dict())
+    if one_hot_store:
+        B = dict(B, obs=eye[B["obs"]], next_obs=eye[B["next_obs"]])
     return (q_net, target_net) if pair else (q_net, B)
 
 
@@ -200,4 +204,117 @@ RIGHT = [
     ("09.sample_batch", "rng.choice with replacement, np.take", s_choice),
     ("09.dqn_loss", "fancy indexing and F.mse_loss", l_mse),
     ("09.train_dqn", "the loop written with flags off", _variant()),
+]
+
+
+# --- more first attempts, written from the exercise text alone ---------------------------------
+
+def t_no_gamma(r, q, done, gamma):
+    return np.asarray(r, float) + (1 - np.asarray(done, float)) * np.max(q, axis=1)
+
+
+def t_mask_on_the_reward_too(r, q, done, gamma):  # a terminal target of 0
+    return (1 - np.asarray(done, float)) * (np.asarray(r, float) + gamma * np.max(q, axis=1))
+
+
+def t_bool_minus(r, q, done, gamma):  # right: 1 - a bool array is an int array
+    return r + gamma * (1 - done) * q.max(axis=1)
+
+
+def t_keepdims(r, q, done, gamma):  # (N,) + (N, 1): an N x N table of targets
+    return np.asarray(r, float) + gamma * (1 - np.asarray(done, float)) * \
+        np.max(q, axis=1, keepdims=True)
+
+
+def t_global_max(r, q, done, gamma):
+    return np.asarray(r, float) + gamma * (1 - np.asarray(done, float)) * np.max(q)
+
+
+def t_argmax(r, q, done, gamma):  # the index of the best action, not its value
+    return np.asarray(r, float) + gamma * (1 - np.asarray(done, float)) * np.argmax(q, axis=1)
+
+
+def s_last_row_never(buffer, size, batch_size, rng):  # integers(0, size - 1): high is exclusive
+    i = rng.integers(0, max(size - 1, 1), batch_size)
+    return {k: v[i] for k, v in buffer.items()}
+
+
+def s_one_to_size(buffer, size, batch_size, rng):  # rows 1 .. size
+    i = rng.integers(1, size + 1, batch_size)
+    return {k: v[i] for k, v in buffer.items()}
+
+
+def s_float_indices(buffer, size, batch_size, rng):  # floor of rng.random() * size
+    i = (rng.random(batch_size) * (size - 1)).round().astype(int)
+    return {k: v[i] for k, v in buffer.items()}
+
+
+def s_forgets_terminated(buffer, size, batch_size, rng):
+    i = rng.integers(0, size, batch_size)
+    return {k: buffer[k][i] for k in ("obs", "actions", "rewards", "next_obs")}
+
+
+def s_size_rows(buffer, size, batch_size, rng):  # size where batch_size belongs
+    i = rng.integers(0, size, size)
+    return {k: v[i] for k, v in buffer.items()}
+
+
+def l_huber(q_net, target_net, batch, gamma):  # the Nature paper's clipped error
+    with torch.no_grad():
+        y = _y(target_net, batch, gamma)
+    return F.smooth_l1_loss(_q(q_net, batch), y)
+
+
+def l_sum(q_net, target_net, batch, gamma):
+    with torch.no_grad():
+        y = _y(target_net, batch, gamma)
+    return ((_q(q_net, batch) - y) ** 2).sum()
+
+
+def l_targets_of_obs(q_net, target_net, batch, gamma):  # target_net(obs), not next_obs
+    with torch.no_grad():
+        y = batch["rewards"] + gamma * (1 - batch["terminated"]) * \
+            target_net(batch["obs"]).max(1).values
+    return ((_q(q_net, batch) - y) ** 2).mean()
+
+
+def l_double_dqn(q_net, target_net, batch, gamma):  # argmax from q_net
+    with torch.no_grad():
+        best = q_net(batch["next_obs"]).argmax(1, keepdim=True)
+        next_q = target_net(batch["next_obs"]).gather(1, best).squeeze(1)
+        y = batch["rewards"] + gamma * (1 - batch["terminated"]) * next_q
+    return ((_q(q_net, batch) - y) ** 2).mean()
+
+
+def l_no_gamma(q_net, target_net, batch, gamma):
+    with torch.no_grad():
+        y = _y(target_net, batch, 1.0)
+    return ((_q(q_net, batch) - y) ** 2).mean()
+
+
+WRONG += [
+    ("09.dqn_targets", "no gamma", t_no_gamma),
+    ("09.dqn_targets", "the mask on the reward too", t_mask_on_the_reward_too),
+    ("09.dqn_targets", "max with keepdims: (N, 1) broadcast against (N,)", t_keepdims),
+    ("09.dqn_targets", "one max over the whole batch", t_global_max),
+    ("09.dqn_targets", "argmax: the index of the best action", t_argmax),
+    ("09.sample_batch", "rng.integers(0, size - 1): the last row never drawn", s_last_row_never),
+    ("09.sample_batch", "rows 1 to size", s_one_to_size),
+    ("09.sample_batch", "rounded rng.random() * (size - 1)", s_float_indices),
+    ("09.sample_batch", "forgets the terminated key", s_forgets_terminated),
+    ("09.sample_batch", "size rows instead of batch_size", s_size_rows),
+    ("09.dqn_loss", "Huber loss instead of the squared error", l_huber),
+    ("09.dqn_loss", "sum instead of mean", l_sum),
+    ("09.dqn_loss", "targets from target_net(obs)", l_targets_of_obs),
+    ("09.dqn_loss", "double DQN's target", l_double_dqn),
+    ("09.dqn_loss", "gamma ignored", l_no_gamma),
+    ("09.train_dqn", "each transition stored one row late", _variant(row_late=True)),
+    ("09.train_dqn", "resets with the seed every episode", _variant(reseed=True)),
+    ("09.train_dqn", "resets only after terminated", _variant(reset_on_terminated_only=True)),
+    ("09.train_dqn", "one-hot vectors stored in obs", _variant(one_hot_store=True)),
+    ("09.train_dqn", "the target network is never updated", _variant(never_sync=True)),
+]
+
+RIGHT += [
+    ("09.dqn_targets", "1 - terminated on the bool array itself", t_bool_minus),
 ]

@@ -264,7 +264,8 @@ def _optimal_q():
                       for a in range(4)] for s in range(16)]), model
 
 
-def _check_buffer(buffer, what):
+def _check_buffer(buffer, what, steps=None):
+    steps = TRAIN_STEPS if steps is None else steps
     _, model = _optimal_q()
     expect(isinstance(buffer, dict), f"{what}: the second thing returned should be the "
            f"replay buffer (a dict of numpy arrays), got {type(buffer).__name__}")
@@ -273,8 +274,9 @@ def _check_buffer(buffer, what):
     expect(not missing, f"{what}: the buffer lacks {missing}; it needs the keys {list(keys)}")
     columns = {k: np.asarray(buffer[k]).reshape(-1) for k in keys}
     for key, column in columns.items():
-        expect(len(column) == TRAIN_STEPS, f"{what}: buffer['{key}'] has {len(column)} rows; "
-               f"with total_steps={TRAIN_STEPS} it should keep all {TRAIN_STEPS} transitions")
+        expect(len(column) == steps, f"{what}: buffer['{key}'] has {len(column)} rows; "
+               f"with total_steps={steps} it should keep all {steps} transitions, one row "
+               "each (obs and next_obs hold cell numbers, not one-hot vectors)")
     obs, actions = columns["obs"].astype(int), columns["actions"].astype(int)
     next_obs, rewards = columns["next_obs"].astype(int), columns["rewards"].astype(float)
     terminated = columns["terminated"].astype(bool)
@@ -282,8 +284,8 @@ def _check_buffer(buffer, what):
                   & (actions >= 0) & (actions < 4)),
            f"{what}: buffer['obs'] and buffer['next_obs'] should hold cell numbers 0 to 15 "
            "and buffer['actions'] actions 0 to 3")
-    length = 0
-    for t in range(TRAIN_STEPS):
+    length, starts, cut, carried_on = 0, {int(obs[0])}, 0, 0
+    for t in range(steps):
         [(_, s2, r, done)] = model[obs[t]][actions[t]]
         expect(next_obs[t] == s2 and np.isclose(rewards[t], r),
                f"{what}: transition {t} (cell {obs[t]}, action {actions[t]}) is stored with "
@@ -299,15 +301,25 @@ def _check_buffer(buffer, what):
             expect(False, f"{what}: transition {t} enters the corner {next_obs[t]} but is "
                    "stored with terminated False; store the `terminated` that env.step returns")
         length += 1
-        if t + 1 < TRAIN_STEPS:
+        if t + 1 < steps:
             continues = obs[t + 1] == next_obs[t]
             if done or (length == TIME_LIMIT):
+                starts.add(int(obs[t + 1]))
+                if not done:
+                    cut, carried_on = cut + 1, carried_on + int(continues)
                 length = 0
                 continue
             expect(continues, f"{what}: transition {t + 1} starts in cell {obs[t + 1]}, but "
                    f"the one before ended in cell {next_obs[t]} and its episode had not ended "
                    f"(step {length} of at most {TIME_LIMIT}). Hint: obs = next_obs after each "
                    "step; reset only after terminated or truncated")
+    expect(cut < 3 or carried_on < cut, f"{what}: after each of the {cut} episodes cut by "
+           "the time limit the next transition starts in the cell where the cut episode "
+           "stopped: start a new episode (env.reset()) after truncated as well as after "
+           "terminated")
+    expect(len(starts) > 1, f"{what}: every episode starts in cell {obs[0]}; the gridworld "
+           "starts in a random cell. Hint: env.reset(seed=seed) for the first episode only, "
+           "env.reset() after, so that the starts go on from one episode to the next")
     return obs
 
 
@@ -347,6 +359,18 @@ def _check_training(train_dqn, seed, what):
            "under 0.5 in every inner cell). Hints: targets from target_net, copied from "
            "q_net every 100 steps; one update per step from step 200 on; gamma = 1; "
            "epsilon falling from 1 to 0.05 over the first half")
+
+
+SHORT_STEPS = 300
+
+
+@EXERCISE.check("09.train_dqn", points=1)
+def a_short_run_stores_every_step(train_dqn):
+    """total_steps=300 (100 updates): the buffer holds the gridworld's 300 transitions"""
+    what = f"total_steps={SHORT_STEPS}, seed 0"
+    _, buffer = returned_pair(train_dqn(total_steps=SHORT_STEPS, seed=0), what, "train_dqn",
+                              "q_net", "buffer")
+    _check_buffer(buffer, what, SHORT_STEPS)
 
 
 @EXERCISE.check("09.train_dqn", points=1)
