@@ -139,13 +139,18 @@ def losses_on_a_small_batch(actor_critic_losses):
 
 @EXERCISE.check("10.actor_critic_losses", points=1)
 def a_sure_policy_has_no_entropy(actor_critic_losses):
-    """a policy that is certain of its action has entropy 0 and log pi = 0"""
-    logits = torch.tensor([[50.0, -50.0], [-50.0, 50.0]], requires_grad=True)
+    """a policy that is certain of its action (logits +-200) has entropy 0 and log pi = 0;
+    log(softmax) gives log 0 = -inf and a NaN entropy there, log_softmax does not"""
+    logits = torch.tensor([[200.0, -200.0], [-200.0, 200.0]], requires_grad=True)
     values = torch.tensor([0.0, 0.0], requires_grad=True)
     returns = torch.tensor([1.0, 3.0])
     policy, value, entropy = actor_critic_losses(logits, torch.tensor([0, 1]), returns - values,
                                                  returns, values)
-    expect(abs(entropy.item()) < 1e-6, f"a certain policy has entropy 0, got {entropy.item()}")
+    expect(abs(entropy.item()) < 1e-6, f"a certain policy (logits 200 and -200) has entropy "
+           f"0, got {entropy.item()}"
+           + (". Hint: torch.log(torch.softmax(...)) is log 0 = -inf for the impossible "
+              "action, and 0 * -inf is NaN; torch.log_softmax stays finite"
+              if not np.isfinite(entropy.item()) else ""))
     expect(abs(policy.item()) < 1e-6, f"log pi(a|s) = 0 for the certain action, so the policy "
            f"loss is 0, got {policy.item()}")
     expect(np.isclose(value.item(), 5.0), f"value loss of returns [1, 3] with values [0, 0] "
@@ -171,14 +176,7 @@ def _check_training(train_a2c, seed, test_seeds, what):
     actor, returns = returned_network(train_a2c(total_steps=TRAIN_STEPS, seed=seed), what,
                                       "train_a2c", "actor", "returns",
                                       "the actor network (an mlp)")
-    returns = as_numbers(returns)
-    expect(returns is not None and len(returns) > 0,
-           f"{what}: the second thing returned should be the list of the returns of the "
-           "episodes that finished during training")
-    expect(returns.sum() <= TRAIN_STEPS + 1e-6 and np.all(returns >= 1),
-           f"{what}: your {len(returns)} training returns add up to {returns.sum():.0f} "
-           f"steps, more than the {TRAIN_STEPS} you were asked to take (or include returns "
-           "under 1); count each environment step once")
+    returns = _expect_episode_returns(returns, TRAIN_STEPS, what)
     scores = _greedy_returns(actor, test_seeds)
     expect(scores.mean() >= LEARNED,
            f"{what}: your trained actor, acting greedily, kept the pole up for "
@@ -188,6 +186,43 @@ def _check_training(train_a2c, seed, test_seeds, what):
            "entropy (the minus on the entropy, not on the policy loss); zero_grad, "
            "backward, step after every rollout; the advantages of the steps in the order "
            "you took them")
+
+
+SHORT_STEPS = 300
+SHORTEST_EPISODE = 5   # pushing one way every step, the pole takes about 8 steps to fall
+
+
+@EXERCISE.check("10.train_a2c", points=1)
+def a_short_run_returns_its_episodes(train_a2c):
+    """total_steps=300, seed 0: the returns of the finished episodes, at most 300 steps in
+    all, and an actor with two outputs"""
+    what = f"total_steps={SHORT_STEPS}, seed 0"
+    actor, returns = returned_network(train_a2c(total_steps=SHORT_STEPS, seed=0), what,
+                                      "train_a2c", "actor", "returns",
+                                      "the actor network (an mlp)")
+    returns = _expect_episode_returns(returns, SHORT_STEPS, what)
+    with torch.no_grad():
+        out = np.asarray(actor(torch.zeros((1, 4))).detach(), dtype=float)
+    expect(out.size == 2, f"{what}: the network returned maps a CartPole observation to "
+           f"{out.size} numbers; it should be the actor, with the 2 logits of the actions")
+
+
+def _expect_episode_returns(returns, total_steps, what):
+    returns = as_numbers(returns)
+    expect(returns is not None and len(returns) > 0,
+           f"{what}: the second thing returned should be the list of the returns of the "
+           "episodes that finished during training")
+    expect(returns.sum() <= total_steps + 1e-6 and np.all(returns >= 1),
+           f"{what}: your {len(returns)} training returns add up to {returns.sum():.0f} "
+           f"steps, more than the {total_steps} you were asked to take (or include returns "
+           "under 1); count each environment step once, start each episode's total at 0, "
+           "and reset the environment after every episode")
+    expect(np.all(returns >= SHORTEST_EPISODE),
+           f"{what}: your training returns include {returns.min():g}, but no CartPole "
+           f"episode ends in under {SHORTEST_EPISODE} steps (pushing one way every step, the "
+           "pole takes about 8 to fall): record one return per finished episode, the sum "
+           "of all its rewards, not one per step or per rollout piece")
+    return returns
 
 
 @EXERCISE.check("10.train_a2c", points=3)
