@@ -82,8 +82,8 @@ def relabels_with_later_achieved_goals(her_future):
     ag = np.array([[0.0, 0, 0], [0.01, 0, 0], [0.05, 0, 0], [0.1, 0, 0], [0.2, 0, 0],
                    [0.3, 0, 0]])
     g = np.tile([[1.0, 0.0, 0.0]], (5, 1))
-    _check_her(her_future, ag, g, [0, 1, 2, 4, 3], [0.1, 0.9, 0.5, 0.0, 0.79],
-               [0.0, 0.5, 0.99, 0.3, 0.5], 4, 0.05, "a 5-step episode")
+    _check_her(her_future, ag, g, [0, 1, 2, 4, 3, 1], [0.1, 0.9, 0.5, 0.0, 0.79, 0.2],
+               [0.0, 0.5, 0.99, 0.3, 0.5, 0.4], 4, 0.05, "a 5-step episode")
 
 
 @EXERCISE.check("11.her_future", points=1)
@@ -165,9 +165,12 @@ def bootstraps_and_squares(critic_loss):
 
 @EXERCISE.check("11.critic_loss", points=1)
 def clips_targets_to_the_return_range(critic_loss):
-    """targets below -1/(1-gamma) or above 0 are clipped"""
+    """targets below -1/(1-gamma) or above 0 are clipped, the target r + gamma next_q (not
+    next_q alone), with gamma 0.98 and 0.9"""
     _check_critic(critic_loss, [[-40.0], [1.0]], [[-1.0], [0.0]], [[-80.0], [5.0]], 0.98,
                   "targets outside [-50, 0]")
+    _check_critic(critic_loss, [[-5.0], [-2.0]], [[0.0], [-1.0]], [[-30.0], [-2.0]], 0.9,
+                  "gamma = 0.9 (the range is [-10, 0]), a target of 0 + 0.9 * -30 = -27")
 
 
 @EXERCISE.check("11.critic_loss", points=2, hidden=True)
@@ -259,10 +262,7 @@ def _check_training(train_her, seed, test_seeds, what):
     actor, successes = returned_network(train_her(n_episodes=TRAIN_EPISODES, seed=seed), what,
                                         "train_her", "actor", "successes",
                                         "the actor network (an mlp)")
-    successes = as_numbers(successes)
-    expect(successes is not None and len(successes) == TRAIN_EPISODES and np.all((successes == 0) | (successes == 1)),
-           f"{what}: the second thing returned should be the {TRAIN_EPISODES} training "
-           "episodes' final info['is_success'] (each 0.0 or 1.0)")
+    successes = _expect_successes(successes, TRAIN_EPISODES, what)
     rate = _success_rate(actor, test_seeds)
     expect(rate >= REACHED,
            f"{what}: your actor reached {rate:.0%} of {len(test_seeds)} test goals (the "
@@ -271,6 +271,39 @@ def _check_training(train_her, seed, test_seeds, what):
            "storing it; targets from the target networks; the actor's loss minimised with "
            "the actor's optimizer, the critic's with the critic's, zero_grad before each; "
            "target networks moved 5% towards the networks after each episode's updates")
+
+
+SHORT_EPISODES = 3
+
+
+@EXERCISE.check("11.train_her", points=1)
+def three_episodes_three_successes(train_her):
+    """n_episodes=3, seed 0: three final is_success values (0 or 1), an actor from (position,
+    goal) to a 2-D action"""
+    torch = _torch()
+    what = f"n_episodes={SHORT_EPISODES}, seed 0"
+    actor, successes = returned_network(train_her(n_episodes=SHORT_EPISODES, seed=0), what,
+                                        "train_her", "actor", "successes",
+                                        "the actor network (an mlp)")
+    _expect_successes(successes, SHORT_EPISODES, what)
+    try:
+        with torch.no_grad():
+            out = np.asarray(actor(torch.zeros((1, 4))).detach(), dtype=float)
+    except Exception as error:  # a network with another input size
+        expect(False, f"{what}: the network returned cannot take a (position, goal) input of "
+               f"4 numbers ({type(error).__name__}); return the actor, mlp([4, 64, 64, 2])")
+    expect(out.size == 2, f"{what}: the network returned maps (position, goal) to "
+           f"{out.size} numbers; the actor gives a 2-D action")
+
+
+def _expect_successes(successes, n_episodes, what):
+    successes = as_numbers(successes)
+    expect(successes is not None and len(successes) == n_episodes
+           and np.all((successes == 0) | (successes == 1)),
+           f"{what}: the second thing returned should be the {n_episodes} training "
+           "episodes' final info['is_success'] (each 0.0 or 1.0), one per episode"
+           + ("" if successes is None else f"; you returned {len(successes)} numbers"))
+    return successes
 
 
 @EXERCISE.check("11.train_her", points=3)
