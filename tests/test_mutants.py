@@ -16,9 +16,9 @@ MODULES = [importlib.import_module(f"{mutants.__name__}.{info.name}")
            for info in sorted(pkgutil.iter_modules(mutants.__path__), key=lambda i: i.name)]
 WRONG = [case for module in MODULES for case in getattr(module, "WRONG", [])]
 RIGHT = [case for module in MODULES for case in getattr(module, "RIGHT", [])]
-MIN_WRONG = 10                 # exercises 00-05; 06-11 still have their first five
+MIN_WRONG = 10                 # every exercise (06-11 had five until issue 29)
 MIN_WRONG_BEFORE = 5
-TEN_FROM = ("00", "01", "02", "03", "04", "05")
+TEN_FROM = ("00", "01", "02", "03", "04", "05", "06", "07", "08", "09", "10", "11")
 
 
 def _exercise_of(problem):
