@@ -534,7 +534,8 @@ def train_forgets_lr(X, actions, weights, n_actions, hidden, lr, n_steps, seed):
 
 
 def train_t_from_zero(*args):  # t = 0, 1, ...: the first bias correction divides by zero
-    return _train(*args, t_from_zero_plus=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _train(*args, t_from_zero_plus=0)
 
 
 def train_unit_variance_init(*args):
