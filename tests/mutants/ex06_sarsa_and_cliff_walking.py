@@ -319,7 +319,8 @@ def expected_greedy_gets_its_share_twice(*args):  # eps / n + (1 - eps) + eps / 
 WRONG += [
     ("06.expected_sarsa_update", "eps / (n - 1) to the others, 1 - eps to the greedy one",
      expected_epsilon_over_the_others),
-    ("06.expected_sarsa_update", "the expectation over Q[state]", expected_row_of_the_current_state),
+    ("06.expected_sarsa_update", "the expectation over Q[state]",
+     expected_row_of_the_current_state),
     ("06.expected_sarsa_update", "no alpha: the target written in", expected_no_alpha),
     ("06.expected_sarsa_update", "the greedy actions get epsilon / n twice",
      expected_greedy_gets_its_share_twice),

@@ -358,7 +358,8 @@ def loss_under_no_grad(log_probs, weights):  # "the weights are constants": no_g
 
 WRONG += [
     ("08.returns_to_go", "gamma times its own reward too", rtg_discounts_its_own_reward),
-    ("08.returns_to_go", "discounted from the episode's start", rtg_discount_from_the_episode_start),
+    ("08.returns_to_go", "discounted from the episode's start",
+     rtg_discount_from_the_episode_start),
     ("08.returns_to_go", "the loop stops before step 0", rtg_loop_stops_before_step_zero),
     ("08.returns_to_go", "forgets to return the array", rtg_forgets_return),
     ("08.normalize_returns", "divides by the variance", norm_by_variance),
