@@ -184,3 +184,14 @@ def test_shipped_exercises_have_the_new_names_and_my_work_is_ignored():
     ignored = subprocess.run(["git", "check-ignore", "-q", "my-work/01_bandits_exercise.ipynb"],
                              cwd=ROOT)
     assert ignored.returncode == 0, "add my-work/ to .gitignore: it holds the students' work"
+
+
+def test_the_readmes_points_are_each_exercises_maximum():
+    import re
+
+    from rlcourse_machinery.grading import exercises
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    stated = dict(re.findall(r"^\| (\d\d) \| (\d+) \| ", readme, re.MULTILINE))
+    actual = {e.number: str(e.max_score) for e in exercises().values()}
+    assert stated == actual

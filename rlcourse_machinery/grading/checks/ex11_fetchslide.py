@@ -32,7 +32,8 @@ EXERCISE.library_equivalents("11.actor_loss", "rlcourse.deep.ddpg.actor_loss")
 EXERCISE.library_equivalents("11.train_her", "rlcourse.deep.ddpg.HERAgent",
                              "rlcourse.deep.ddpg.HERAgent.update",
                              "rlcourse.deep.her.relabel_future",
-                             "rlcourse.deep.ddpg.critic_loss", "rlcourse.deep.ddpg.actor_loss")
+                             "rlcourse.deep.ddpg.critic_loss", "rlcourse.deep.ddpg.actor_loss",
+                             "rlcourse.deep.point_goal_ddpg.ddpg_her")
 
 
 # --- her_future -------------------------------------------------------------------------------
