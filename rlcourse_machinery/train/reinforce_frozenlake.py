@@ -35,7 +35,7 @@ NAME = "reinforce-frozenlake"
 SEED_ALGORITHM = dict(returns="total", gamma=1.0, hidden_sizes=(), normalize=False,
                       baseline=False, batch_episodes=1, optimizer="adam")
 VARIANTS = {
-    "total return (the conversation's)": dict(SEED_ALGORITHM),
+    "total return, gamma 1": dict(SEED_ALGORITHM),
     "reward-to-go, gamma 0.9": {**SEED_ALGORITHM, "returns": "reward_to_go", "gamma": 0.9},
     "reward-to-go, gamma 0.9, baseline": {**SEED_ALGORITHM, "returns": "reward_to_go",
                                           "gamma": 0.9, "baseline": True, "baseline_lr": 0.1},

@@ -78,7 +78,7 @@ def gradient_no_return(W, b, s, a, R):
     return np.outer(s, g), g
 
 
-def gradient_one_number_for_b(W, b, s, a, R):  # the conversation's claim
+def gradient_one_number_for_b(W, b, s, a, R):  # a claim students make
     g = R * (_sm(s @ W + b) - np.eye(len(b))[a])
     return np.outer(s, g), np.full(len(b), g[a])
 

@@ -8,7 +8,7 @@ The student writes
 * ``q_learning(env, n_episodes, alpha, gamma, epsilon, seed, initial_value,
   bootstrap_terminal)``: S&B's Q-learning box end to end with their update and the
   library's ``policies.epsilon_greedy`` (written in exercise 01); ``alpha`` and ``epsilon``
-  are numbers or one value per episode; ``bootstrap_terminal=True`` is the conversation's
+  are numbers or one value per episode; ``bootstrap_terminal=True`` is the common mistake's
   line (it passes ``terminated=False`` to the update);
 * ``greedy_return(env, Q, gamma)``: the discounted return of one greedy episode, which
   answers the student's "is the reward Q[state, action]?" with a number.
@@ -189,7 +189,7 @@ def same_table_as_the_box(q_learning):
     """30 short episodes, alpha and epsilon one value per episode: the box's Q, same seed"""
     _same_table(q_learning, dict(is_slippery=False, reward_schedule=(1, 0, -0.01),
                                  max_episode_steps=3), 30, np.linspace(0.9, 0.3, 30), 0.9,
-                np.linspace(0.5, 0.1, 30), 3, "the conversation's lake, 3-step limit, alpha "
+                np.linspace(0.5, 0.1, 30), 3, "the hand-built lake, 3-step limit, alpha "
                 "0.9 to 0.3, epsilon 0.5 to 0.1")
     _same_table(q_learning, dict(reward_schedule=(1, -1, -0.05), max_episode_steps=12), 15,
                 0.5, 0.9, 0.3, 5, "the slippery lake, -1 in a hole, a 12-step time limit")
@@ -232,7 +232,7 @@ def uses_the_seed(q_learning):
            "generator from the seed you are given")
 
 
-SEED_LAKE = dict(is_slippery=False, reward_schedule=(1, 0, -0.01))  # the conversation's lake
+SEED_LAKE = dict(is_slippery=False, reward_schedule=(1, 0, -0.01))  # the hand-built lake
 V_START = -0.01 * sum(0.95 ** k for k in range(5)) + 0.95 ** 5      # 0.72854...
 
 
@@ -333,8 +333,8 @@ def _check_return(greedy_return, env_kwargs, Q, gamma, what, hint):
 
 @EXERCISE.check("05.greedy_return", points=1)
 def return_of_the_optimal_path(greedy_return):
-    """the optimal Q of the conversation's lake: its path is worth 0.7285, and so is Q[0].max()"""
-    _check_return(greedy_return, SEED_LAKE, _optimal_Q(), 0.95, "the conversation's lake with "
+    """the optimal Q of the hand-built lake: its path is worth 0.7285, and so is Q[0].max()"""
+    _check_return(greedy_return, SEED_LAKE, _optimal_Q(), 0.95, "the hand-built lake with "
                   "the optimal Q, gamma 0.95", "Follow argmax Q[state] from env.reset(seed=0) "
                   "and add up gamma^t R_{t+1}: six steps of -0.01, -0.01, ..., +1")
 
@@ -384,7 +384,7 @@ def ties_time_limits_and_the_reset_seed(greedy_return):
 def other_tables_and_discounts(greedy_return):
     """other tables, discounts (0.5, 1), lakes and time limits"""
     Q = _optimal_Q()
-    _check_return(greedy_return, SEED_LAKE, Q, 0.5, "q* of the conversation's lake, gamma 0.5",
+    _check_return(greedy_return, SEED_LAKE, Q, 0.5, "q* of the hand-built lake, gamma 0.5",
                   "add gamma^t R_{t+1} with t counted from 0")
     _check_return(greedy_return, dict(is_slippery=False), Q, 1.0, "the same path with "
                   "Gymnasium's rewards (1 at the goal, 0 else), gamma 1", "")

@@ -201,7 +201,7 @@ def terminal_and_truncated_episodes(td_control):
     """holes are terminal (no bootstrap, no next action); a time limit is not"""
     for method in METHODS:
         _same_as_the_box(td_control, method, SEED_LAKE, 300, 0.5, 0.95, 0.2, 2, 1.0,
-                         "the conversation's lake from Q0 = 1 (the holes keep 1)",
+                         "the hand-built lake from Q0 = 1 (the holes keep 1)",
                          "When terminated is True there is no next action and the target is "
                          "the reward alone: the holes' 1s must never be used. " + PROTOCOL)
         _same_as_the_box(td_control, method, TRUNCATING, 100, 1.0, 0.9, 1.0, 0, 0.0,
