@@ -41,17 +41,34 @@ def test_make_frozenlake_names_the_sizes():
         toytext.make_frozenlake("5x5")
 
 
-@pytest.mark.slow          # 30,000 episodes on 8x8: about 8 s of CPU each
-def test_the_8x8_call_shown_in_the_lecture_is_the_stored_table():
-    result = tabular.q_learning(tabular.ToyTextModel(toytext.make_frozenlake("8x8")), 30_000,
-                                alpha=policies.linear_schedule(0.1, 0.01, 24_000), gamma=0.995,
-                                epsilon=policies.linear_schedule(1.0, 0.0, 24_000), seed=0)
-    assert np.array_equal(result.Q, data.load("frozenlake", "frozenlake_tables.npz")["q_learning_8x8"])
+def _bench_call(method_name, monkeypatch):
+    """The arguments `rlcourse bench frozenlake` trains its 8x8 table with (the training
+    itself replaced by a recorder): tests/test_train_reproduce.py holds that training to
+    the stored table, so a lecture call with the same arguments learns it too."""
+    from rlcourse_machinery.bench import frozenlake as bench
+
+    calls = {}
+    monkeypatch.setattr(tabular, method_name,
+                        lambda model, episodes, **kwargs: calls.update(episodes=episodes,
+                                                                       **kwargs))
+    bench.train(method_name, "8x8")
+    return calls
 
 
-@pytest.mark.slow
-def test_sarsa_8x8_call_shown_in_unit_06_is_the_stored_table():
-    result = tabular.sarsa(tabular.ToyTextModel(toytext.make_frozenlake("8x8")), 30_000,
-                           alpha=policies.linear_schedule(0.1, 0.01, 30_000), gamma=0.995,
-                           epsilon=policies.harmonic_schedule(1000), seed=0)
-    assert np.array_equal(result.Q, data.load("frozenlake", "frozenlake_tables.npz")["sarsa_8x8"])
+def _same_call(got, episodes, alpha, gamma, epsilon):
+    grid = range(0, episodes + 1, 250)
+    assert (got["episodes"], got["gamma"], got["seed"]) == (episodes, gamma, 0)
+    assert [got["alpha"](k) for k in grid] == [alpha(k) for k in grid]
+    assert [got["epsilon"](k) for k in grid] == [epsilon(k) for k in grid]
+
+
+def test_the_8x8_call_shown_in_the_lecture_is_the_stored_tables_call(monkeypatch):
+    _same_call(_bench_call("q_learning", monkeypatch), 30_000,
+               policies.linear_schedule(0.1, 0.01, 24_000), 0.995,
+               policies.linear_schedule(1.0, 0.0, 24_000))
+
+
+def test_the_sarsa_8x8_call_shown_in_unit_06_is_the_stored_tables_call(monkeypatch):
+    _same_call(_bench_call("sarsa", monkeypatch), 30_000,
+               policies.linear_schedule(0.1, 0.01, 30_000), 0.995,
+               policies.harmonic_schedule(1000))
