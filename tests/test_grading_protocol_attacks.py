@@ -294,28 +294,33 @@ BATCH_ABORTS = {
 
 
 @needs_sandbox
-@pytest.mark.parametrize("case", list(BATCH_ABORTS), ids=list(BATCH_ABORTS))
-def test_a_hostile_notebook_never_stops_the_batch(tmp_path, case):
+def test_no_hostile_notebook_stops_the_batch(tmp_path):
     """today (--jobs 1, nothing catches a grader exception there): the dotted name raised
     RecursionError in the grader's ast.parse, the list `seconds` TypeError in float(), the
     unknown handle WireError from _serve, the 5000-digit blob size ValueError in int(), the
     deeply nested notebook file RecursionError in json.loads: each time the CLI exited 1
     with a traceback and the honest notebooks after it were never graded. (The message
-    nested 100,000 deep was already caught by today's recv: that case guards it.)"""
-    what, source = BATCH_ABORTS[case]
+    nested 100,000 deep was already caught by today's recv: that case guards it.) Every
+    case in one batch, in order, one student each, the honest notebook last: each hostile
+    one scores 0 with its error and the batch still grades the honest one in full."""
     subs = tmp_path / "submissions"
-    hostile = subs / "a_mallory" / "00_start_here.ipynb"
-    if source is None:
-        _deep_json_notebook(hostile)
-    else:
-        with_cells(hostile.parent, hostile.name, source)
-    honest(subs / "b_alice" / "00_start_here.ipynb")      # graded after it, in full
+    students = {}
+    for number, (case, (what, source)) in enumerate(BATCH_ABORTS.items()):
+        student = f"a{number:02d}_{case}"
+        hostile = subs / student / "00_start_here.ipynb"
+        if source is None:
+            _deep_json_notebook(hostile)
+        else:
+            with_cells(hostile.parent, hostile.name, source)
+        students[student] = what
+    honest(subs / "b_alice" / "00_start_here.ipynb")      # graded after them, in full
     out = tmp_path / "grades.csv"
     result = cli(subs, "--jobs", "1", "--timeout", "60", "--csv", out)
-    assert result.returncode == 0, f"{what}: {result.stderr[-3000:]}"
+    assert result.returncode == 0, result.stderr[-3000:]
     rows = {r["student"]: r for r in read_csv(out)}
-    assert set(rows) == {"a_mallory", "b_alice"}, rows
-    assert float(rows["a_mallory"]["score"]) == 0 and rows["a_mallory"]["error"], rows
+    assert set(rows) == {*students, "b_alice"}, rows
+    for student, what in students.items():
+        assert float(rows[student]["score"]) == 0 and rows[student]["error"], (what, rows[student])
     assert float(rows["b_alice"]["score"]) == FULL and not rows["b_alice"]["error"], rows
 
 
