@@ -146,8 +146,8 @@ def test_broken_notebooks_get_an_error_that_names_the_reason(tmp_path, source, r
 def test_infinite_loop_times_out_and_the_batch_goes_on(tmp_path):
     loop = notebook(tmp_path, "loop_00_start_here.ipynb", "while True:\n    pass")
     good = notebook(tmp_path, "good_00_start_here.ipynb", RUN_EPISODE)
-    first, second = grade_many([loop, good], timeout=20, sandbox=SANDBOXED)
-    assert "timed out after 20 s in code cell 1" in first["error"] and first["score"] == 0
+    first, second = grade_many([loop, good], timeout=10, sandbox=SANDBOXED)
+    assert "timed out after 10 s in code cell 1" in first["error"] and first["score"] == 0
     assert second["score"] == second["max_score"] and second["error"] is None
 
 
