@@ -195,18 +195,8 @@ def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, t
     with sync_api.sync_playwright() as playwright:
         browser = launch(playwright, tmp_path)
         try:
-            page = browser.new_page()
-            page.set_default_timeout(180_000)  # generous: CI runs notebooks alongside
-            page.goto(lab)  # the link rlcourse lab printed opens the first notebook
-            tab = page.locator(".lm-TabBar-tab", has_text="00_start_here.ipynb")
-            tab.wait_for()
-            page.locator(".jp-NotebookPanel .jp-Notebook-cell").first.wait_for()
-            wait_for_kernel(page)
-
-            page.get_by_role("menuitem", name="Run", exact=True).click()
-            page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
-            wait_until_run(page, 300_000)
-            assert page.evaluate(ERRORS) == []
+            # the link rlcourse lab printed opens the first notebook
+            page = open_and_run_all(browser, lab, "00_start_here.ipynb")
             figures = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-RenderedImage img")
             figures.first.wait_for()
             assert page.evaluate("img => img.naturalWidth", figures.first.element_handle()) > 0
@@ -254,6 +244,23 @@ def test_a_student_runs_the_first_notebook_and_checks_an_exercise(course, lab, t
             browser.close()
     # the lecture ran and the exercise was edited, yet the course's files are untouched
     assert git("status", "--porcelain", cwd=course) == ""
+
+
+def open_and_run_all(browser, url, name):
+    """A new page on `url`, the notebook `name` open in it, its kernel idle, every cell run
+    without an error; returns the page."""
+    page = browser.new_page()
+    page.set_default_timeout(180_000)  # generous: CI runs notebooks alongside
+    page.goto(url)
+    page.locator(".lm-TabBar-tab", has_text=name).wait_for()
+    # the shared lab may also restore the other test's notebooks, in hidden panels
+    page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-cell").first.wait_for()
+    wait_for_kernel(page)
+    page.get_by_role("menuitem", name="Run", exact=True).click()
+    page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
+    wait_until_run(page, 300_000)
+    assert page.evaluate(ERRORS) == []
+    return page
 
 
 def launch(playwright, tmp_path):
@@ -340,17 +347,9 @@ def test_every_units_exploration_redraws_when_its_control_moves(course, lab, tmp
     with sync_api.sync_playwright() as playwright:
         browser = launch(playwright, tmp_path)
         try:
-            page = browser.new_page()
-            page.set_default_timeout(180_000)
-            page.goto(lab.replace("notebooks/00_start_here.ipynb", "my-work/explorations.ipynb"))
-            page.locator(".lm-TabBar-tab", has_text="explorations.ipynb").wait_for()
-            # the lab may also restore the notebooks of the other test, in hidden panels
-            page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-cell").first.wait_for()
-            wait_for_kernel(page)
-            page.get_by_role("menuitem", name="Run", exact=True).click()
-            page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
-            wait_until_run(page, 300_000)
-            assert page.evaluate(ERRORS) == []
+            page = open_and_run_all(browser, lab.replace("notebooks/00_start_here.ipynb",
+                                                         "my-work/explorations.ipynb"),
+                                    "explorations.ipynb")
             indices = page.evaluate(EXPLORATION_CELLS)
             assert len(indices) >= len(lectures), indices     # one at least per unit
             for index in indices:
