@@ -22,7 +22,6 @@ A folder that already holds a run is never written over: give another ``--run-di
 import csv
 import dataclasses
 import json
-import math
 import os
 import sys
 import time
@@ -33,6 +32,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.deep.common import Evaluator
+from rlcourse.deep.episodes import run_episodes
 from rlcourse.errors import UsageError
 from rlcourse_machinery.train import _runs
 
@@ -93,30 +94,21 @@ def run_folder(options: RunOptions, algorithm: str) -> Path:
     return folder
 
 
-class Progress:
-    """A `learn` callback: every `every` environment steps, evaluate the deterministic policy
-    on `episodes` episodes, save the best model and append a row to progress.csv."""
+class Progress(Evaluator):
+    """A `learn` callback (`rlcourse.deep.common.Evaluator`): every `every` environment steps,
+    evaluate the deterministic policy on `episodes` episodes (seeds 10000, 10001, ...), save
+    the best model to best_model.pt and append a row to progress.csv."""
 
     def __init__(self, env_id, folder: Path, every: int, episodes: int):
-        self.envs = [gym.make(env_id) for _ in range(episodes)]
-        self.folder, self.every = folder, every
-        self.next_at, self.start, self.best = every, time.perf_counter(), -math.inf
-        self.rows = []
+        super().__init__([gym.make(env_id) for _ in range(episodes)], every=every,
+                         seed=10_000, save_to=folder / "best_model.pt")
+        self.folder, self.rows = folder, []
         with open(folder / "progress.csv", "w", newline="") as file:
             csv.writer(file).writerow(COLUMNS)
 
-    def __call__(self, model) -> bool:
-        if model.num_timesteps >= self.next_at:
-            while self.next_at <= model.num_timesteps:
-                self.next_at += self.every
-            self.evaluate(model)
-        return True
-
-    def evaluate(self, model) -> dict:
-        from rlcourse.deep.episodes import run_episodes
-
+    def evaluate(self, model) -> float:
         episodes = run_episodes(self.envs, lambda obs: model.predict(obs, deterministic=True)[0],
-                                [10_000 + i for i in range(len(self.envs))])
+                                [self.seed + i for i in range(len(self.envs))])
         returns = np.array([episode.running_return for episode in episodes])
         seconds = time.perf_counter() - self.start
         returns_so_far = training_returns(model)
@@ -132,10 +124,13 @@ class Progress:
         self.rows.append(row)
         with open(self.folder / "progress.csv", "a", newline="") as file:
             csv.writer(file).writerow([row[column] for column in COLUMNS])
-        if row["eval/mean_reward"] > self.best:
-            self.best = row["eval/mean_reward"]
-            model.save(self.folder / "best_model.pt")
-        return row
+        return row["eval/mean_reward"]
+
+    def final(self, model) -> None:
+        """Evaluate the final policy too, unless the last evaluation was at this step."""
+        if not self.steps or self.steps[-1] != model.num_timesteps:
+            self.next_at = model.num_timesteps
+            self(model)
 
 
 def training_returns(model) -> list:
@@ -188,8 +183,7 @@ def _train(algorithm, config, build, learn, prog) -> int:
         model.learn(config.steps, callback=progress, progress_bar=False)
     else:
         learn(model, config.steps, progress)
-    if not progress.rows or progress.rows[-1]["time/total_timesteps"] != model.num_timesteps:
-        progress.evaluate(model)                  # the final policy is always evaluated
+    progress.final(model)                          # the final policy is always evaluated
     model.save(folder / "model.pt")
     summary = {
         "algorithm": algorithm, "env": config.env, "steps": model.num_timesteps,
